@@ -1,0 +1,105 @@
+"""Stage contracts of the closed loop: the records that pass between stages, in units.
+
+Every stage of :mod:`octoftc.sim.loop` reads and writes these records (NamedTuples of
+arrays, so that the same code runs compiled and with ``NUMBA_DISABLE_JIT=1``). Scalars
+that a stage changes live in length-1 arrays.
+
+Stage order within one step of dt (docs/architecture.md):
+
+    air -> sensors -> fdi -> guidance -> controller -> allocator -> actuators -> plant -> envelope
+
+Controller kinds (``controller.kind``), FDI kinds (``fdi.kind``) and allocator kinds
+(``allocation.kind``) are each one module with the same five names (see
+:mod:`octoftc.sim.registry`)::
+
+    Config            pydantic model: the kind's parameter table (extra keys rejected)
+    Params, State     NamedTuples: numbers/arrays the kernel reads; arrays it owns and updates
+    build(config, vehicle, dt, B) -> Params   (Python, once per run)
+    init_state(params) -> State               (Python; zeros / initial values)
+    reset(params, state)                      (kernel; back to the initial values)
+    step(...)                                 (kernel; the signature of its stage below)
+
+Controller step::
+
+    step(params, state, t, dt, meas, ref, report, out) -> None
+
+FDI step::
+
+    step(params, state, t, dt, meas, u_cmd, report) -> None    (writes report, bumps its version)
+
+Allocator step::
+
+    step(params, state, report, cout, u_max, u_out, clip_count) -> int  (rotors at a bound)
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+#: Reference vector of the guidance stage (11,): p_d (3) NED [m], v_d (3) [m/s], a_d (3) [m/s^2],
+#: psi_d [rad], psi-dot_d [rad/s].
+REF_SIZE = 11
+REF_POS, REF_VEL, REF_ACC, REF_PSI, REF_PSI_RATE = 0, 3, 6, 9, 10
+
+
+class Measured(NamedTuple):
+    """What the sensors give the flight controller (stage ``sensors``).
+
+    x : (12,) measured state, order ``STATE_NAMES`` [rad, m/s, rad/s, m] (true state + noise, D4)
+    rotor_rpm : (n,) ESC rotor-speed telemetry [rpm] (NaN where telemetry is off)
+    u_last : (n,) the rotor commands Omega^2 [rpm^2] sent on the previous step
+    """
+
+    x: np.ndarray
+    rotor_rpm: np.ndarray
+    u_last: np.ndarray
+
+
+class Report(NamedTuple):
+    """The fault report (stage ``fdi``) that the controller and the allocator read.
+
+    w : (n,) reported effectiveness in [0, 1] (0 = failed)
+    mode : (1,) int64, one of MODE_FULL, MODE_NO_YAW, MODE_ROLL_ONLY, MODE_NONE (D8)
+    axis : (2,) unit (p-dot, q-dot) axis kept in roll-only mode (D9)
+    version : (1,) int64, incremented by the FDI stage every time w, mode or axis change
+    w_hat : (n,) the estimator's raw estimate before the decision layer (= w for the oracle)
+    """
+
+    w: np.ndarray
+    mode: np.ndarray
+    axis: np.ndarray
+    version: np.ndarray
+    w_hat: np.ndarray
+
+
+class ControllerOutput(NamedTuple):
+    """What a controller demands of the allocator (stage ``controller``).
+
+    wrench : (4,) (F_z [N] along body z, down positive, so hover is -m g; L, M, N [N m])
+    priority : (4,) relative importance of the wrench rows (allocators that shed axes use it)
+    zeta : (2,) matched terms (c1 q r, c2 p r) [rad/s^2] of eq. (10); only the paper's
+        "blocks" allocator reads it (the wrench already contains them)
+    att_d : (3,) attitude demand (phi_d, theta_d, psi_d) [rad], for the log and metrics
+    diag : (5,) switching functions (s_phi, s_theta [rad/s], s_x, s_y, s_z [m/s]) or the
+        controller's own tracking errors; logged, and its maxima go into the metrics
+    """
+
+    wrench: np.ndarray
+    priority: np.ndarray
+    zeta: np.ndarray
+    att_d: np.ndarray
+    diag: np.ndarray
+
+
+def new_measured(n: int) -> Measured:
+    return Measured(np.zeros(12), np.full(n, np.nan), np.zeros(n))
+
+
+def new_report(n: int) -> Report:
+    return Report(np.ones(n), np.zeros(1, np.int64), np.array([1.0, 0.0]), np.zeros(1, np.int64), np.ones(n))
+
+
+def new_controller_output() -> ControllerOutput:
+    return ControllerOutput(np.zeros(4), np.ones(4), np.zeros(2), np.zeros(3), np.zeros(5))
