@@ -45,3 +45,10 @@ numba.config.CACHE_DIR = str(cache_dir())
 def kernel(fn):
     """Compile ``fn`` with Numba in nopython mode, cached on disk across processes."""
     return numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
+
+
+def inline_kernel(fn):
+    """As :func:`kernel`, inlined into its callers at the Numba IR level (for the loop's
+    per-step body, which receives the whole context: a call would copy and reference-count
+    every array of it once per step)."""
+    return numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")(fn)

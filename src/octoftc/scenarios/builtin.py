@@ -20,8 +20,8 @@ TABLE4 = {
 }
 
 #: The paper option: the structure as printed with only the errata needed to fly.
-PAPER_OPTION = {"controller.outer_form": "position", "controller.allocation": "blocks",
-                "controller.weighting": "printed", "controller.two_rotor_axis": "roll"}
+PAPER_OPTION = {"controller.outer_form": "position", "allocation.kind": "blocks",
+                "allocation.weighting": "printed", "modes.two_rotor_axis": "roll"}
 
 
 def _case(name: str) -> dict:
@@ -54,7 +54,7 @@ def builtin_scenario(name: str) -> Scenario:
     elif name == "case3-printed":
         sc = sc.with_(geometry="printed")
     elif name == "case4-clip":
-        sc = sc.with_(**{"controller.redistribute": False})
+        sc = sc.with_(**{"allocation.redistribute": False})
     return sc.with_(name=name, description=sc.description + {
         "-paper": " -- paper option (printed structure)", "-literal": " -- E7 read literally (no reference in s)",
         "-printed": " -- printed B_Omega of eq. (7) (E3)",

@@ -13,9 +13,10 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationError, field_validator, model_validator
 
 from ..errors import ConfigError, config_error_from_pydantic
+from .stage_config import StageConfig
 
 Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -26,19 +27,46 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class FaultEvent(_Model):
+    """One true rotor fault (the actuator stage): from ``onset_s`` the rotor's effectiveness
+    ramps linearly from 1 to ``effectiveness`` over ``ramp_s`` (0 = at once)."""
+
+    rotor: Annotated[int, Field(ge=1, strict=True, description="rotor number, 1-based")]
+    onset_s: NonNeg = 0.0
+    effectiveness: Unit = 0.0
+    ramp_s: NonNeg = 0.0
+    kind: Literal["propeller", "motor"] = Field(
+        "propeller", description="propeller: thrust lost, the motor keeps its speed; motor: the rotor turns at "
+                                 "sqrt(w) times its speed (0 = stopped)")
+
+
 class Faults(_Model):
-    """True rotor effectiveness (D7): all ones before ``onset_s``, ``effectiveness`` after."""
+    """True rotor effectiveness (D7). Shorthand: all ones before ``onset_s``, ``effectiveness``
+    after; or a list of ``[[faults.events]]`` (one per rotor, each with its own onset)."""
 
     effectiveness: list[Unit] | None = Field(None, description="w_i in [0, 1], one per rotor; None = all healthy")
-    onset_s: NonNeg = Field(0.0, description="time the fault starts [s]; 0 = from the start (the paper)")
+    onset_s: NonNeg = Field(0.0, description="time the shorthand faults start [s]; 0 = from the start (the paper)")
+    kind: Literal["propeller", "motor"] = Field("propeller", description="kind of the shorthand faults")
+    events: list[FaultEvent] = Field(default_factory=list, description="per-rotor faults")
 
 
-class FDI(_Model):
-    """What the fault detection reports to the allocator (D7). Ideal by default."""
+class Modes(_Model):
+    """How the report's mode is decided (D8, D9)."""
 
-    delay_s: NonNeg = Field(0.0, description="the report follows the true fault after this delay [s]")
-    reported_effectiveness: list[Unit] | None = Field(
-        None, description="effectiveness FDI reports after detection; None = the true value")
+    select: Literal["rank", "trim"] = Field(
+        "rank", description="D8: mode from the rank of the healthy columns; 'trim' also gives up yaw when "
+                            "a level hover exists only with yaw free")
+    two_rotor_axis: Literal["pair", "roll"] = Field(
+        "pair", description="D9: roll-only mode controls the pair's own moment axis, or roll as printed (100)")
+
+
+class Telemetry(_Model):
+    """ESC rotor-speed telemetry given to the FDI stage and controllers (off by default)."""
+
+    enabled: bool = False
+    noise_rpm: NonNeg = Field(10.0, description="standard deviation of each sample [rpm]")
+    rate_hz: Pos = Field(1000.0, description="sample rate [Hz] (held between samples; at most 1/dt)")
+    delay_s: NonNeg = Field(0.0, description="transport delay [s] (rounded to whole samples)")
 
 
 class Wind(_Model):
@@ -61,71 +89,45 @@ class Noise(_Model):
 
 
 class Trajectory(_Model):
+    """The guidance stage: climb and rose of eq. (103) (amplitude 0 = a hover at z_des)."""
+
     omega_radps: Pos = 0.1
-    z_des_m: float = -10.0
+    z_des_m: Annotated[float, Field(allow_inf_nan=False)] = -10.0
+    psi_d_deg: Annotated[float, Field(allow_inf_nan=False)] = 0.0
     climb_s: NonNeg = 10.0
     ramp_s: NonNeg = 2.0
     amplitude_m: NonNeg = 1.0
 
 
-class LoopGains(_Model):
-    Q: list[Pos]
-    Phi: float = Field(..., lt=0.0, description="Phi = value * I (must be negative: stable)")
-    rho: NonNeg
-    delta: Pos
+_MOVED = {"allocation": "allocation.kind", "weighting": "allocation.weighting",
+          "redistribute": "allocation.redistribute", "mode_select": "modes.select",
+          "two_rotor_axis": "modes.two_rotor_axis"}
 
 
-class YawGains(_Model):
-    Kp: NonNeg = 4.0
-    Kd: NonNeg = 4.0
-    Ki: NonNeg = 0.1
-    psi_d_deg: float = 0.0
+def _stage_table(stage: str):
+    def check(cls, v):
+        from ..sim.registry import parse_stage
 
-
-_TABLE3_INNER = {"Q": [0.6, 0.6, 40, 40, 1, 1], "Phi": -20.0, "rho": 100.0, "delta": 0.01}
-_TABLE3_OUTER = {"Q": [1e-4, 1e-4, 1e-4, 1, 1, 1, 1, 1, 1], "Phi": -2.0, "rho": 0.1, "delta": 0.1}
-
-
-class Controller(_Model):
-    """Switches between the defaults and the paper option (docs/controller.md)."""
-
-    @model_validator(mode="before")
-    @classmethod
-    def _fill_gains(cls, data):
-        # a partial [controller.inner] / [controller.outer] table keeps Table 3 for the rest
-        if isinstance(data, dict):
-            data = dict(data)
-            for key, base in (("inner", _TABLE3_INNER), ("outer", _TABLE3_OUTER)):
-                if isinstance(data.get(key), dict):
-                    data[key] = {**base, **data[key]}
-        return data
-
-    inner_form: Literal["tracking", "literal"] = "tracking"
-    outer_form: Literal["full-reference", "position", "literal"] = "full-reference"
-    allocation: Literal["joint", "blocks"] = "joint"
-    weighting: Literal["exact", "printed"] = "exact"
-    two_rotor_axis: Literal["pair", "roll"] = "pair"
-    mode_select: Literal["rank", "trim"] = Field(
-        "rank", description="D8: mode from the rank of the healthy columns; 'trim' also gives up yaw when "
-                            "a level hover exists only with yaw free")
-    redistribute: bool = Field(True, description="re-allocate when a rotor command falls below zero (E3, Case 4)")
-    inner: LoopGains = LoopGains(**_TABLE3_INNER)
-    outer: LoopGains = LoopGains(**_TABLE3_OUTER)
-    yaw: YawGains = YawGains()
-
-    @model_validator(mode="after")
-    def _q_lengths(self):
-        if len(self.inner.Q) != 6:
-            raise ValueError(f"controller.inner.Q must have 6 entries, got {len(self.inner.Q)}")
-        if len(self.outer.Q) != 9:
-            raise ValueError(f"controller.outer.Q must have 9 entries, got {len(self.outer.Q)}")
-        return self
+        if stage == "controller" and isinstance(v, dict):
+            for old, new in _MOVED.items():
+                if old in v:
+                    raise ValueError(f"'controller.{old}' has moved to '{new}' (see docs/scenarios.md)")
+            if isinstance(v.get("yaw"), dict) and "psi_d_deg" in v["yaw"]:
+                raise ValueError("'controller.yaw.psi_d_deg' has moved to 'trajectory.psi_d_deg'")
+        return parse_stage(stage, v)
+    return check
 
 
 class Limits(_Model):
     tilt_max_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 60.0
     position_error_max_m: Pos = 10.0
     rotor_speed_max_rpm: Pos | None = Field(None, description="None = the vehicle's limit")
+
+
+def _default(stage: str):
+    from ..sim.registry import parse_stage
+
+    return parse_stage(stage, {})
 
 
 class Scenario(_Model):
@@ -139,12 +141,19 @@ class Scenario(_Model):
     log_every: Annotated[int, Field(ge=0)] = 1
     after_s: NonNeg | None = Field(None, description="metrics 'after the climb' start here; None = trajectory.climb_s")
     faults: Faults = Faults()
-    fdi: FDI = FDI()
+    fdi: SerializeAsAny[StageConfig] = Field(default_factory=lambda: _default("fdi"))
+    modes: Modes = Modes()
     wind: Wind = Wind()
     noise: Noise = Noise()
+    telemetry: Telemetry = Telemetry()
     trajectory: Trajectory = Trajectory()
-    controller: Controller = Controller()
+    controller: SerializeAsAny[StageConfig] = Field(default_factory=lambda: _default("controller"))
+    allocation: SerializeAsAny[StageConfig] = Field(default_factory=lambda: _default("allocation"))
     limits: Limits = Limits()
+
+    _check_controller = field_validator("controller", mode="before")(classmethod(_stage_table("controller")))
+    _check_fdi = field_validator("fdi", mode="before")(classmethod(_stage_table("fdi")))
+    _check_allocation = field_validator("allocation", mode="before")(classmethod(_stage_table("allocation")))
 
     @model_validator(mode="after")
     def _steps(self):
@@ -177,11 +186,24 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
     if sc.faults.effectiveness is None:  # resolve the default for this vehicle
         sc = sc.model_copy(update={"faults": sc.faults.model_copy(update={"effectiveness": [1.0] * n})})
     for field, w in (("faults.effectiveness", sc.faults.effectiveness),
-                     ("fdi.reported_effectiveness", sc.fdi.reported_effectiveness)):
+                     ("fdi.reported_effectiveness", getattr(sc.fdi, "reported_effectiveness", None))):
         if w is not None and len(w) != n:
             raise ConfigError(
                 f"invalid {source}:\n  field '{field}' = {w!r}: must have {n} entries "
                 f"(one per rotor of '{veh.name}'), got {len(w)}", field=field, value=w)
+    seen = set()
+    for j, ev in enumerate(sc.faults.events):
+        if ev.rotor > n:
+            raise ConfigError(f"invalid {source}:\n  field 'faults.events[{j}].rotor' = {ev.rotor}: '{veh.name}' has "
+                              f"rotors 1..{n}", field=f"faults.events[{j}].rotor", value=ev.rotor)
+        if ev.rotor in seen or sc.faults.effectiveness[ev.rotor - 1] != 1.0:
+            raise ConfigError(f"invalid {source}:\n  field 'faults.events[{j}].rotor' = {ev.rotor}: that rotor already "
+                              "has a fault (one event per rotor, events and the shorthand may not overlap)",
+                              field=f"faults.events[{j}].rotor", value=ev.rotor)
+        seen.add(ev.rotor)
+    if sc.modes.select == "trim" and sc.fdi.kind != "oracle":
+        raise ConfigError(f"invalid {source}:\n  field 'modes.select' = 'trim': the trim-aware mode is decided "
+                          "before the flight and needs fdi.kind = 'oracle'", field="modes.select", value="trim")
     from ..environment.dryden import dryden_preset
 
     dryden_preset(sc.wind.preset, altitude_m=sc.wind.altitude_m, airspeed_mps=sc.wind.airspeed_mps)  # validates

@@ -21,6 +21,7 @@ class TrajParams(NamedTuple):
     climb_s: float  # s
     ramp_s: float  # s
     amplitude_m: float  # m (1 in eq. 103)
+    psi_d: float = 0.0  # rad, constant yaw demand
 
 
 @kernel
@@ -51,7 +52,9 @@ def smoothstep9_integral(s):
 
 @kernel
 def reference(t, T, out):
-    """Position, velocity and acceleration demand at time t: out (9,) = (p_d, v_d, a_d), NED [m, m/s, m/s^2]."""
+    """The guidance stage: position, velocity and acceleration demand at time t, NED
+    [m, m/s, m/s^2], into out[0:9] = (p_d, v_d, a_d); with out of length 11 (the contract's
+    reference), also out[9] = psi_d [rad] and out[10] = psi-dot_d = 0 [rad/s]."""
     w = T.omega_d
     A = T.amplitude_m
     if T.ramp_s > 0.0:
@@ -85,3 +88,6 @@ def reference(t, T, out):
         out[2] = T.z_des
         out[5] = 0.0
         out[8] = 0.0
+    if out.shape[0] >= 11:
+        out[9] = T.psi_d
+        out[10] = 0.0

@@ -65,6 +65,8 @@ class Report(NamedTuple):
     axis : (2,) unit (p-dot, q-dot) axis kept in roll-only mode (D9)
     version : (1,) int64, incremented by the FDI stage every time w, mode or axis change
     w_hat : (n,) the estimator's raw estimate before the decision layer (= w for the oracle)
+    mode_hint : (1,) int64, -1 = the loop decides the mode from the rank of w (D8); >= 0 = use
+        this mode (a trim-aware decision made before the flight, ``modes.select = "trim"``)
     """
 
     w: np.ndarray
@@ -72,6 +74,7 @@ class Report(NamedTuple):
     axis: np.ndarray
     version: np.ndarray
     w_hat: np.ndarray
+    mode_hint: np.ndarray
 
 
 class ControllerOutput(NamedTuple):
@@ -98,7 +101,8 @@ def new_measured(n: int) -> Measured:
 
 
 def new_report(n: int) -> Report:
-    return Report(np.ones(n), np.zeros(1, np.int64), np.array([1.0, 0.0]), np.zeros(1, np.int64), np.ones(n))
+    return Report(np.ones(n), np.zeros(1, np.int64), np.array([1.0, 0.0]), np.zeros(1, np.int64), np.ones(n),
+                  np.full(1, -1, np.int64))
 
 
 def new_controller_output() -> ControllerOutput:

@@ -1,8 +1,10 @@
-"""Simulation engine: a Scenario in, one SimResult out.
+"""Simulation engine: a Scenario in, a Simulator (stepping) or one SimResult out.
 
-Builds every numeric input once in Python (vehicle -> B, loop designs, FDI schedule ->
-allocation matrices, Dryden discretisation, seeds) and flies the whole run in one call of
-the compiled :func:`octoftc.sim.loop.run_closed_loop`.
+:func:`build_context` turns a scenario into the explicit state of the compiled loop
+(:class:`octoftc.sim.loop.Context`: constant parameters, mutable state, and the Params and
+State of the controller, FDI and allocator kinds it names). :class:`Simulator` advances it
+from Python, in the manner of Drake's ``Simulator::AdvanceTo`` over a Context;
+:func:`simulate` is one :meth:`Simulator.advance` over the whole run.
 """
 
 from __future__ import annotations
@@ -13,62 +15,25 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+from numba.typed import List
 
-from ..control.allocation import (MODE_FULL, MODE_NO_YAW, MODES, AllocationOptions, allocation_matrix, check_effectiveness, control_mode,
-                                  redistribution_matrices)
-from ..control.design import LoopDesign, design_loop
-from ..control.inner import INNER_FORMS
-from ..control.outer import OUTER_FORMS
+from .._numba import JIT_DISABLED
+from ..allocation.modes import MODE_FULL, MODE_NO_YAW, MODES, control_mode
 from ..environment.dryden import discretize, dryden_initial_state, dryden_preset
 from ..environment.noise import noise_sigma
-from ..plant.dynamics import STATE_NAMES, STATE_UNITS, plant_params
+from ..errors import ConfigError
+from ..plant.dynamics import STATE_NAMES, plant_params, rk4_work
 from ..plant.geometry import hover_trim
 from ..plant.vehicle import Vehicle, load_vehicle
 from ..scenarios.schema import Scenario
 from ..scenarios.trajectory import TrajParams
 from . import loop as L
+from . import records as R
+from .contracts import new_controller_output, new_measured, new_report
+from .registry import allocator_reset, controller_reset, fdi_reset, kind_module
 
-def log_channels(n_rotors: int) -> list[tuple[str, str]]:
-    """(name, unit) of every logged column, in the order of :mod:`octoftc.sim.loop`."""
-    ch = [("t", "s")]
-    ch += list(zip(STATE_NAMES, STATE_UNITS))
-    ch += [(n + "_meas", u) for n, u in zip(STATE_NAMES, STATE_UNITS)]
-    ch += [("x_d", "m"), ("y_d", "m"), ("z_d", "m"), ("vx_d", "m/s"), ("vy_d", "m/s"), ("vz_d", "m/s")]
-    ch += [("phi_d", "rad"), ("theta_d", "rad"), ("psi_d", "rad")]
-    ch += [("s_phi", "rad/s"), ("s_theta", "rad/s"), ("s_x", "m/s"), ("s_y", "m/s"), ("s_z", "m/s")]
-    ch += [("Fz_demand", "N"), ("L_demand", "N m"), ("M_demand", "N m"), ("N_demand", "N m")]
-    ch += [("Fz_unallocated", "N"), ("L_unallocated", "N m"), ("M_unallocated", "N m"), ("N_unallocated", "N m")]
-    ch += [("wind_u", "m/s"), ("wind_v", "m/s"), ("wind_w", "m/s"), ("gust_p", "rad/s"), ("gust_q", "rad/s"),
-           ("gust_r", "rad/s")]
-    ch += [("mode", "1")]
-    ch += [(f"rotor{i + 1}_speed", "rpm") for i in range(n_rotors)]
-    return ch
-
-
-@dataclass(frozen=True)
-class Designs:
-    inner: LoopDesign
-    outer: LoopDesign
-
-
-def designs_for(sc: Scenario) -> Designs:
-    """The two loop designs of a scenario (Table 3 by default); cached per set of gains."""
-    ci, co = sc.controller.inner, sc.controller.outer
-    return _designs(tuple(ci.Q), ci.Phi, ci.rho, ci.delta, tuple(co.Q), co.Phi, co.rho, co.delta)
-
-
-def _frozen(*arrays):
-    for a in arrays:
-        a.setflags(write=False)
-
-
-@lru_cache(maxsize=64)
-def _designs(qi, phii, rhoi, deltai, qo, phio, rhoo, deltao) -> Designs:
-    d = Designs(inner=design_loop("inner", qi, phii * np.eye(2), rhoi, deltai, 2),
-                outer=design_loop("outer", qo, phio * np.eye(3), rhoo, deltao, 3))
-    for lp in (d.inner, d.outer):
-        _frozen(lp.M, lp.Phi, lp.P2, lp.S, lp.P, lp.A11_hat, lp.S_r)
-    return d
+#: Largest log a run may preallocate [bytes]; beyond it the scenario is refused (exit 2).
+LOG_BUDGET_BYTES = 4 * 2**30
 
 
 @lru_cache(maxsize=64)
@@ -83,9 +48,9 @@ def rotor_speed_sq_max(sc: Scenario, vehicle: Vehicle) -> float:
 
 
 def trim_aware_mode(B: np.ndarray, w, weight_N: float, u_max: float) -> int:
-    """D8 refined (``controller.mode_select = "trim"``): a full-rank set whose level hover
-    cannot also zero the yaw moment with 0 <= Omega^2 <= Omega_max^2, but can with yaw free,
-    flies in no-yaw mode (it would otherwise sit on its bounds trying to hold yaw)."""
+    """D8 refined (``modes.select = "trim"``): a full-rank set whose level hover cannot also
+    zero the yaw moment with 0 <= Omega^2 <= Omega_max^2, but can with yaw free, flies in
+    no-yaw mode (it would otherwise sit on its bounds trying to hold yaw)."""
     full, _, _ = hover_trim(B, weight_N, w, rows=(0, 1, 2, 3), u_max=u_max)
     if full:
         return MODE_FULL
@@ -93,69 +58,133 @@ def trim_aware_mode(B: np.ndarray, w, weight_N: float, u_max: float) -> int:
     return MODE_NO_YAW if level else MODE_FULL
 
 
-def fault_schedules(sc: Scenario, vehicle: Vehicle, B: np.ndarray) -> tuple[L.Schedules, list[dict]]:
-    """True and FDI-reported effectiveness as piecewise-constant schedules (D7), with the
-    allocation matrix and mode of every reported segment (cached per fault description)."""
-    c = sc.controller
-    key = (vehicle, sc.geometry, sc.faults.model_dump_json(), sc.fdi.model_dump_json(), c.allocation, c.weighting,
-           c.two_rotor_axis, c.redistribute, c.mode_select)
-    S, info = _fault_schedules(key, sc, vehicle, B)
-    return S, [dict(d) for d in info]
+def fault_params(sc: Scenario, n: int) -> L.FaultParams:
+    """The true fault events of a scenario as per-rotor arrays (shorthand and events merged)."""
+    onset = np.full(n, np.inf)
+    w_final = np.ones(n)
+    ramp = np.zeros(n)
+    kind = np.zeros(n, np.int64)
+    f = sc.faults
+    w = np.asarray(f.effectiveness if f.effectiveness is not None else np.ones(n), dtype=float)
+    for i in np.flatnonzero(w != 1.0):
+        onset[i], w_final[i], kind[i] = f.onset_s, w[i], L.FAULT_KINDS.index(f.kind)
+    for ev in f.events:
+        i = ev.rotor - 1
+        onset[i], w_final[i], ramp[i], kind[i] = ev.onset_s, ev.effectiveness, ev.ramp_s, L.FAULT_KINDS.index(ev.kind)
+    return L.FaultParams(onset, w_final, ramp, kind)
 
 
-_SCHEDULE_CACHE: dict = {}
+def _mode_hint(sc: Scenario, veh: Vehicle, B: np.ndarray, F: L.FaultParams):
+    """(w, mode) for the trim-aware rule: decided before the flight for the final report."""
+    if sc.modes.select != "trim":
+        return None, -1
+    rep = getattr(sc.fdi, "reported_effectiveness", None)
+    w = np.asarray(rep if rep is not None else F.w_final, dtype=float)
+    m = control_mode(B, w)
+    if m == MODE_FULL:
+        m = trim_aware_mode(B, w, veh.weight_N, rotor_speed_sq_max(sc, veh))
+    return w, m
 
 
-def _fault_schedules(key, sc, vehicle, B):
-    if key in _SCHEDULE_CACHE:
-        return _SCHEDULE_CACHE[key]
-    if len(_SCHEDULE_CACHE) > 512:
-        _SCHEDULE_CACHE.clear()
-    out = _build_fault_schedules(sc, vehicle, B)
-    for a in out[0]:
-        if isinstance(a, np.ndarray):
-            a.setflags(write=False)
-    _SCHEDULE_CACHE[key] = out
-    return out
+def _check_log_budget(sc: Scenario, n_total: int, n_channels: int) -> int:
+    if sc.log_every <= 0:
+        return 0
+    n_log = (n_total + sc.log_every - 1) // sc.log_every
+    need = n_log * n_channels * 8
+    if need > LOG_BUDGET_BYTES:
+        fit = math.ceil(n_total * n_channels * 8 / LOG_BUDGET_BYTES)
+        raise ConfigError(
+            f"field 'log_every' = {sc.log_every}: the log of {sc.duration_s:g} s at dt = {sc.dt_s:g} s would need "
+            f"{need / 2**30:.1f} GiB (limit {LOG_BUDGET_BYTES / 2**30:g} GiB); use log_every >= {fit} or 0 (no log)",
+            field="log_every", value=sc.log_every)
+    return n_log
 
 
-def _build_fault_schedules(sc: Scenario, vehicle: Vehicle, B: np.ndarray) -> tuple[L.Schedules, list[dict]]:
-    n = vehicle.n_rotors
-    w_fault = np.ones(n) if sc.faults.effectiveness is None else check_effectiveness(
-        "faults.effectiveness", sc.faults.effectiveness, n)
-    w_rep = w_fault if sc.fdi.reported_effectiveness is None else check_effectiveness(
-        "fdi.reported_effectiveness", sc.fdi.reported_effectiveness, n)
-    healthy = np.ones(n)
-    t_on = sc.faults.onset_s
-    if t_on <= 0.0:
-        true_t, true_w = [0.0], [w_fault]
+@dataclass
+class Prepared:
+    """Everything built from a scenario before the flight (no randomness drawn)."""
+
+    scenario: Scenario
+    vehicle: Vehicle
+    lp: L.LoopParams
+    cp: object
+    fp: object
+    ap: object
+    modules: tuple
+    wind_spec: object
+    n_channels: int
+    n_log: int
+
+
+def prepare(sc: Scenario) -> Prepared:
+    """The constant inputs of the compiled loop for scenario ``sc``."""
+    veh = load_vehicle(sc.vehicle)
+    n = veh.n_rotors
+    P = plant_params(veh, sc.geometry)
+    B = np.asarray(P.B)
+    tr = sc.trajectory
+    T = TrajParams(tr.omega_radps, tr.z_des_m, tr.climb_s, tr.ramp_s, tr.amplitude_m, math.radians(tr.psi_d_deg))
+    F = fault_params(sc, n)
+    tm = sc.telemetry
+    every = max(1, int(round(1.0 / (tm.rate_hz * sc.dt_s))))
+    delay = int(round(tm.delay_s / (every * sc.dt_s)))
+    telem = L.TelemetryParams(bool(tm.enabled), float(tm.noise_rpm), every, delay)
+    spec = dryden_preset(sc.wind.preset, altitude_m=sc.wind.altitude_m, airspeed_mps=sc.wind.airspeed_mps)
+    D = _discretize(spec, sc.dt_s)
+    sig = noise_sigma(sc.noise.variance) if sc.noise.enabled else np.zeros(12)
+    n_total = int(round(sc.duration_s / sc.dt_s))
+    t_after = sc.after_s if sc.after_s is not None else sc.trajectory.climb_s
+    tilt = math.radians(sc.limits.tilt_max_deg)
+    lp = L.LoopParams(P, T, F, telem, D, float(sc.dt_s), n_total, bool(sc.wind.enabled), sig, math.cos(tilt), tilt,
+                      float(sc.limits.position_error_max_m), float(rotor_speed_sq_max(sc, veh)),
+                      sc.modes.two_rotor_axis == "pair", float(t_after), 0.5 * sc.duration_s, int(sc.log_every))
+    cm = kind_module("controller", sc.controller.kind)
+    fm = kind_module("fdi", sc.fdi.kind)
+    am = kind_module("allocation", sc.allocation.kind)
+    cp = cm.build(sc.controller, veh, sc.dt_s, B)
+    if sc.fdi.kind == "oracle":
+        fp = fm.build(sc.fdi, veh, sc.dt_s, B, faults=F, mode_hint=_mode_hint(sc, veh, B, F))
     else:
-        true_t, true_w = [0.0, t_on], [healthy, w_fault]
-    t_rep = t_on + sc.fdi.delay_s
-    if t_rep <= 0.0:
-        rep_t, rep_w = [0.0], [w_rep]
-    else:
-        rep_t, rep_w = [0.0, t_rep], [healthy, w_rep]
-    c = sc.controller
-    opts = AllocationOptions(joint=c.allocation == "joint", exact_weighting=c.weighting == "exact",
-                             pair_axis=c.two_rotor_axis == "pair")
-    As, Ams, modes, axes, info = [], [], [], [], []
-    for t, w in zip(rep_t, rep_w):
-        m = control_mode(B, w)
-        if c.mode_select == "trim" and m == MODE_FULL:
-            m = trim_aware_mode(B, w, vehicle.weight_N, rotor_speed_sq_max(sc, vehicle))
-        A, e = allocation_matrix(B, w, m, vehicle.inertia_kgm2, opts)
-        As.append(A)
-        Ams.append(redistribution_matrices(B, w, m, vehicle.inertia_kgm2, opts, e))
-        modes.append(m)
-        axes.append(e)
-        info.append({"t_s": float(t), "mode": MODES[m], "axis": [float(e[0]), float(e[1])],
-                     "healthy_rotors": [int(i) + 1 for i in np.flatnonzero(np.asarray(w) > 0)]})
-    S = L.Schedules(np.asarray(true_t, float), np.ascontiguousarray(true_w, dtype=float), np.asarray(rep_t, float),
-                    np.ascontiguousarray(As, dtype=float), np.ascontiguousarray(Ams, dtype=float), bool(c.redistribute),
-                    np.asarray(modes, dtype=np.int64),
-                    np.ascontiguousarray(axes, dtype=float), np.ascontiguousarray(rep_w, dtype=float))
-    return S, info
+        fp = fm.build(sc.fdi, veh, sc.dt_s, B)
+    ap = am.build(sc.allocation, veh, sc.dt_s, B)
+    n_channels = len(R.log_channels(n))
+    n_log = _check_log_budget(sc, n_total, n_channels)
+    return Prepared(sc, veh, lp, cp, fp, ap, (cm, fm, am), spec, n_channels, n_log)
+
+
+def _new_state(prep: Prepared, seed: int) -> L.LoopState:
+    n = prep.vehicle.n_rotors
+    lp = prep.lp
+    ss_noise, ss_wind, ss_telem = np.random.SeedSequence(seed).spawn(3)
+    rng_noise = np.random.Generator(np.random.PCG64(ss_noise))
+    rng_wind = np.random.Generator(np.random.PCG64(ss_wind))
+    rng_telem = np.random.Generator(np.random.PCG64(ss_telem))
+    xw = dryden_initial_state(lp.D, rng_wind)
+    i64 = lambda v: np.full(1, v, np.int64)  # noqa: E731
+    return L.LoopState(
+        k=i64(0), status=i64(L.RUNNING), fail_t=np.zeros(1), fail_idx=i64(-1), fail_val=np.zeros(1),
+        x=np.zeros(12), xn=np.zeros(12), work=rk4_work(), xw=xw, wbuf=np.zeros(lp.D.Ld.shape[1]), y6=np.zeros(6),
+        wind_b=np.zeros(6), Rt=np.zeros((3, 3)), rng_wind=rng_wind, rng_noise=rng_noise, rng_telem=rng_telem,
+        meas=new_measured(n), report=new_report(n), mode_version=i64(-1), ref=np.zeros(11),
+        cout=new_controller_output(), u=np.zeros(n), u_app=np.zeros(n), speed_rpm=np.zeros(n), speed_act=np.zeros(n),
+        w_true=np.ones(n), w_plant=np.ones(n), telem_buf=np.zeros((lp.telem.delay + 1, n)), f5=np.zeros(5),
+        acc=R.new_accumulators(n), clip=np.zeros(n, np.int64), log=np.full((prep.n_log, prep.n_channels), np.nan),
+        i_log=i64(0))
+
+
+def _context(prep: Prepared, seed: int) -> L.Context:
+    cm, fm, am = prep.modules
+    return L.Context(prep.lp, _new_state(prep, seed), prep.cp, cm.init_state(prep.cp), prep.fp,
+                     fm.init_state(prep.fp), prep.ap, am.init_state(prep.ap))
+
+
+def _typed_list(contexts):
+    if JIT_DISABLED:
+        return list(contexts)
+    lst = List()
+    for c in contexts:
+        lst.append(c)
+    return lst
 
 
 @dataclass
@@ -164,14 +193,15 @@ class SimResult:
 
     Attributes
     ----------
-    scenario : Scenario (fully resolved)
-    completed : bool; failure : None or {"time_s", "reason", "state"?, "value"}
+    scenario : Scenario (fully resolved); vehicle : Vehicle
+    completed : bool; failure : None or {"time_s", "reason", "state"?, "value", "unit"}
     log : (N, C) ndarray of the logged channels (see ``channels``); empty if log_every = 0
     channels : list of (name, unit)
-    raw_metrics : (17 + 2n,) accumulators from the kernel (see :mod:`octoftc.analysis.metrics`)
+    raw_metrics : accumulators from the kernel (see :mod:`octoftc.sim.records`)
     clip_count : (n,) number of steps each rotor command was clipped
-    segments : FDI report segments (time, mode, axis, healthy rotors)
-    wall_time_s : wall time of the compiled loop; steps : steps flown
+    report : the fault report at the end {"w", "mode", "healthy_rotors", "version"}
+    wall_time_s : wall time of the compiled loop; compile_time_s : of loading/compiling it
+    steps : steps flown; partial : True if the run was interrupted before its end
     """
 
     scenario: Scenario
@@ -182,10 +212,11 @@ class SimResult:
     channels: list[tuple[str, str]]
     raw_metrics: np.ndarray
     clip_count: np.ndarray
-    segments: list[dict]
+    report: dict
     wall_time_s: float
     steps: int
-    designs: Designs
+    compile_time_s: float = 0.0
+    partial: bool = False
     extra: dict = field(default_factory=dict)
 
     def channel(self, name: str) -> np.ndarray:
@@ -194,79 +225,192 @@ class SimResult:
 
     @property
     def metrics(self) -> dict:
-        from ..analysis.metrics import metrics_from_result
-
-        return metrics_from_result(self)
-
-
-def prepare(sc: Scenario) -> dict:
-    """All numeric inputs of the compiled loop for scenario ``sc`` (no randomness drawn)."""
-    veh = load_vehicle(sc.vehicle)
-    P = plant_params(veh, sc.geometry)
-    B = np.asarray(P.B)
-    d = designs_for(sc)
-    c = sc.controller
-    Ixx, Iyy, Izz = veh.inertia_kgm2
-    C = L.CtrlParams(np.ascontiguousarray(d.inner.M), d.inner.Phi, d.inner.P2, d.inner.rho, d.inner.delta,
-                     INNER_FORMS.index(c.inner_form), np.ascontiguousarray(d.outer.M), d.outer.Phi, d.outer.rho,
-                     d.outer.delta, OUTER_FORMS.index(c.outer_form), c.yaw.Kp, c.yaw.Kd, c.yaw.Ki,
-                     math.radians(c.yaw.psi_d_deg), (Iyy - Izz) / Ixx, (Izz - Ixx) / Iyy)
-    tr = sc.trajectory
-    T = TrajParams(tr.omega_radps, tr.z_des_m, tr.climb_s, tr.ramp_s, tr.amplitude_m)
-    S, segments = fault_schedules(sc, veh, B)
-    u_max = rotor_speed_sq_max(sc, veh)
-    Lim = L.Limits(math.radians(sc.limits.tilt_max_deg), sc.limits.position_error_max_m, float(u_max))
-    spec = dryden_preset(sc.wind.preset, altitude_m=sc.wind.altitude_m, airspeed_mps=sc.wind.airspeed_mps)
-    D = _discretize(spec, sc.dt_s)
-    sig = noise_sigma(sc.noise.variance) if sc.noise.enabled else np.zeros(12)
-    n_steps = int(round(sc.duration_s / sc.dt_s))
-    return dict(vehicle=veh, P=P, C=C, T=T, S=S, L=Lim, D=D, wind_spec=spec, sigma=sig, n_steps=n_steps,
-                segments=segments, designs=d)
+        """metrics.json content (keys: :data:`METRIC_KEYS`); never NaN or infinite."""
+        sc = self.scenario
+        num = R.metrics_from_accumulators(self.raw_metrics, self.vehicle.n_rotors, sc.dt_s)
+        out = {"scenario": sc.name, "seed": sc.seed, "duration_s": sc.duration_s, "dt_s": sc.dt_s,
+               "completed": bool(self.completed), "failure": self.failure, "partial": bool(self.partial),
+               "mode": R.mode_at_end(self.raw_metrics), "healthy_rotors": self.report["healthy_rotors"], **num,
+               "wall_time_s": float(self.wall_time_s), "compile_time_s": float(self.compile_time_s)}
+        return {k: out[k] for k in METRIC_KEYS}
 
 
-def simulate(sc: Scenario) -> SimResult:
+#: The keys of metrics.json, in order.
+METRIC_KEYS = ("scenario", "seed", "duration_s", "dt_s", "completed", "failure", "partial", "mode", "healthy_rotors",
+               *R.METRIC_NAMES, "wall_time_s", "compile_time_s")
+
+
+def _failure(sc: Scenario, status: int, t_fail: float, idx: int, val: float) -> dict | None:
+    if status in (L.RUNNING, L.DONE):
+        return None
+    if status == L.NON_FINITE:
+        name = STATE_NAMES[idx]
+        return {"time_s": t_fail, "reason": f"non-finite state {name} ({val!r})", "value": None, "unit": "",
+                "state": name}
+    if status == L.TILT:
+        tilt = math.degrees(val)
+        return {"time_s": t_fail, "reason": f"tilt {tilt:.1f} deg beyond the bound {sc.limits.tilt_max_deg:g} deg",
+                "value": tilt, "unit": "deg"}
+    return {"time_s": t_fail, "reason": f"position error {val:.2f} m beyond the bound "
+            f"{sc.limits.position_error_max_m:g} m", "value": val, "unit": "m"}
+
+
+class Simulator:
+    """A scenario's closed loop with explicit state, advanced from Python.
+
+    >>> sim = Simulator(builtin_scenario("case1"))
+    >>> sim.reset(seed=3)
+    >>> sim.advance(1000)                       # 1 s of the SMC flying
+    >>> sim.advance(10, rotor_commands=u)       # or your own commands [rpm^2] (external controller)
+
+    ``advance`` with ``rotor_commands`` bypasses the controller and allocator stages for
+    those steps: the commands (n,) are held, clipped to [0, Omega_max^2] (each clip counted
+    in ``clip_count``). Every other stage (air, sensors, FDI, actuators, plant, envelope)
+    runs as usual. A call costs a few microseconds plus 0.5-1 us per step.
+    """
+
+    def __init__(self, scenario: Scenario, seed: int | None = None):
+        self.prepared = prepare(scenario)
+        self.scenario = scenario
+        self.vehicle = self.prepared.vehicle
+        self.n_rotors = self.vehicle.n_rotors
+        self._u_ext = np.zeros((1, self.n_rotors))
+        self.compile_time_s = 0.0
+        self.wall_time_s = 0.0
+        self.reset(scenario.seed if seed is None else seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Back to t = 0 with fresh generators from ``seed`` (default: the scenario's)."""
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ConfigError(f"seed = {seed!r}: must be a non-negative integer", field="seed", value=seed)
+            self.seed = int(seed)
+        self.context = _context(self.prepared, self.seed)
+        self._list = _typed_list([self.context])
+        if self.compile_time_s == 0.0:
+            t0 = time.perf_counter()
+            L.advance(self._list, 0, self._u_ext, False)  # compile or load from the disk cache
+            self.compile_time_s = time.perf_counter() - t0
+        self.wall_time_s = 0.0
+
+    # -- stepping ----------------------------------------------------------------------
+    def advance(self, n_steps: int, rotor_commands=None) -> int:
+        """Fly up to ``n_steps`` steps of dt; returns the steps flown (fewer once the run ends)."""
+        ext = rotor_commands is not None
+        if ext:
+            u = np.asarray(rotor_commands, dtype=float)
+            if u.shape != (self.n_rotors,):
+                raise ConfigError(f"rotor_commands has shape {u.shape}; expected ({self.n_rotors},) [rpm^2]",
+                                  field="rotor_commands")
+            self._u_ext[0] = u
+        t0 = time.perf_counter()
+        flown = L.advance(self._list, int(n_steps), self._u_ext, ext)
+        self.wall_time_s += time.perf_counter() - t0
+        return int(flown)
+
+    # -- what a user reads -------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return float(self.context.ls.k[0] * self.scenario.dt_s)
+
+    @property
+    def steps(self) -> int:
+        return int(self.context.ls.k[0])
+
+    @property
+    def done(self) -> bool:
+        return int(self.context.ls.status[0]) != L.RUNNING
+
+    @property
+    def status(self) -> int:
+        return int(self.context.ls.status[0])
+
+    @property
+    def true_state(self) -> np.ndarray:
+        return self.context.ls.x.copy()
+
+    @property
+    def measured_state(self) -> np.ndarray:
+        return self.context.ls.meas.x.copy()
+
+    @property
+    def report(self) -> dict:
+        r = self.context.ls.report
+        return {"w": r.w.tolist(), "w_hat": r.w_hat.tolist(), "mode": MODES[int(r.mode[0])],
+                "healthy_rotors": [int(i) + 1 for i in np.flatnonzero(r.w > 0)], "version": int(r.version[0])}
+
+    @property
+    def reference(self) -> np.ndarray:
+        return self.context.ls.ref.copy()
+
+    @property
+    def rotor_speeds_rpm(self) -> np.ndarray:
+        return self.context.ls.speed_act.copy()
+
+    @property
+    def log(self) -> np.ndarray:
+        ls = self.context.ls
+        return ls.log[: int(ls.i_log[0])]
+
+    @property
+    def channels(self) -> list[tuple[str, str]]:
+        return R.log_channels(self.n_rotors)
+
+    def result(self) -> SimResult:
+        """The run so far as a SimResult (``partial`` if it has not ended)."""
+        ls = self.context.ls
+        sc = self.scenario
+        status = int(ls.status[0])
+        failure = _failure(sc, status, float(ls.fail_t[0]), int(ls.fail_idx[0]), float(ls.fail_val[0]))
+        return SimResult(scenario=sc, vehicle=self.vehicle, completed=status == L.DONE, failure=failure,
+                         log=self.log.copy(), channels=self.channels, raw_metrics=ls.acc.copy(),
+                         clip_count=ls.clip.copy(), report=self.report, wall_time_s=self.wall_time_s,
+                         steps=int(ls.k[0]), compile_time_s=self.compile_time_s, partial=status == L.RUNNING,
+                         extra={"wind_spec": self.prepared.wind_spec.to_dict()})
+
+
+class BatchSimulator:
+    """Many independent vehicles of one scenario type advanced in one compiled call.
+
+    All scenarios must give the same kinds and rotor count (one compiled type). Each
+    vehicle's numbers equal a single :class:`Simulator`'s bit for bit.
+    """
+
+    def __init__(self, scenarios: list[Scenario]):
+        self.sims = [Simulator(sc) for sc in scenarios]
+        n = {s.n_rotors for s in self.sims}
+        if len(n) != 1:
+            raise ConfigError("all scenarios of a batch must have the same number of rotors", field="scenarios")
+        self.n_rotors = n.pop()
+        self._u_ext = np.zeros((len(self.sims), self.n_rotors))
+        self.reset()
+
+    def reset(self, seeds=None) -> None:
+        for i, s in enumerate(self.sims):
+            s.reset(None if seeds is None else seeds[i])
+        self._list = _typed_list([s.context for s in self.sims])
+
+    def advance(self, n_steps: int, rotor_commands=None) -> None:
+        ext = rotor_commands is not None
+        if ext:
+            self._u_ext[:] = np.asarray(rotor_commands, dtype=float).reshape(self._u_ext.shape)
+        L.advance(self._list, int(n_steps), self._u_ext, ext)
+
+    def __len__(self):
+        return len(self.sims)
+
+
+def simulate(sc: Scenario, chunk_steps: int | None = None) -> SimResult:
     """Fly scenario ``sc`` and return its :class:`SimResult` (never raises on divergence:
-    ``completed`` is False and ``failure`` says when, which state and why)."""
-    prep = prepare(sc)
-    veh = prep["vehicle"]
-    n = veh.n_rotors
-    n_steps = prep["n_steps"]
-    ss_noise, ss_wind = np.random.SeedSequence(sc.seed).spawn(2)
-    rng_noise = np.random.Generator(np.random.PCG64(ss_noise))
-    rng_wind = np.random.Generator(np.random.PCG64(ss_wind))
-    D = prep["D"]
-    xw = dryden_initial_state(D, rng_wind)
-    wbuf = np.zeros(D.Ld.shape[1])
-    n_log = (n_steps + sc.log_every - 1) // sc.log_every if sc.log_every > 0 else 0
-    channels = log_channels(n)
-    log = np.full((n_log, len(channels)), np.nan)
-    metrics = np.zeros(L.MET_ROTOR + 2 * n)
-    clip = np.zeros(n, dtype=np.int64)
-    speed = np.zeros(n)
-    x0 = np.zeros(12)
-    t_after = sc.after_s if sc.after_s is not None else sc.trajectory.climb_s
-    t0 = time.perf_counter()
-    status, t_fail, idx, val = L.run_closed_loop(
-        x0, n_steps, sc.dt_s, prep["P"], prep["C"], prep["T"], prep["S"], prep["L"], bool(sc.wind.enabled), D, xw,
-        rng_wind, wbuf, prep["sigma"], rng_noise, float(t_after), 0.5 * sc.duration_s, int(sc.log_every), log,
-        metrics, clip, speed)
-    wall = time.perf_counter() - t0
-    failure = None
-    if status != 0:
-        if status == 1:
-            failure = {"time_s": float(t_fail), "reason": f"non-finite state {STATE_NAMES[int(idx)]}",
-                       "value": float(val), "unit": "", "state": STATE_NAMES[int(idx)]}
-        elif status == 2:
-            tilt = math.degrees(float(val))
-            failure = {"time_s": float(t_fail), "reason": f"tilt {tilt:.1f} deg beyond the bound "
-                       f"{sc.limits.tilt_max_deg:g} deg", "value": tilt, "unit": "deg"}
-        else:
-            failure = {"time_s": float(t_fail), "reason": f"position error {val:.2f} m beyond the bound "
-                       f"{sc.limits.position_error_max_m:g} m", "value": float(val), "unit": "m"}
-        n_done = int(round(t_fail / sc.dt_s))
-        if sc.log_every > 0:
-            log = log[: (n_done + sc.log_every - 1) // sc.log_every]
-    steps = int(metrics[L.MET_STEPS])
-    return SimResult(scenario=sc, vehicle=veh, completed=status == 0, failure=failure, log=log, channels=channels,
-                     raw_metrics=metrics, clip_count=clip, segments=prep["segments"], wall_time_s=wall, steps=steps,
-                     designs=prep["designs"], extra={"wind_spec": prep["wind_spec"].to_dict()})
+    ``completed`` is False and ``failure`` says when, which state and why).
+
+    One :meth:`Simulator.advance` over the whole run, or chunks of ``chunk_steps`` (so
+    that a signal handler can interrupt between chunks)."""
+    sim = Simulator(sc)
+    n = sim.prepared.lp.n_total
+    if chunk_steps is None:
+        sim.advance(n)
+    else:
+        while not sim.done:
+            sim.advance(chunk_steps)
+    return sim.result()

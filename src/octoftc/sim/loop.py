@@ -1,8 +1,16 @@
-"""The compiled closed loop: trajectory, noise, wind, controllers, allocation, plant.
+"""The compiled closed loop as a sequence of stages over an explicit state.
 
-One call of :func:`run_closed_loop` flies a whole scenario with no Python per step. All
-equations live in the plant/control/environment kernels it calls; this file only wires
-them and keeps the books (logs, metrics, divergence checks).
+One step of dt, in order (contracts: :mod:`octoftc.sim.contracts`, docs/architecture.md):
+
+    faults (true) -> air -> sensors -> fdi (+ mode rule) -> guidance -> controller ->
+    allocator -> actuators -> books (metrics, log) -> plant (RK4) -> envelope
+
+:func:`advance` flies ``n_steps`` steps of every context in a ``numba.typed.List`` (one for
+a :class:`~octoftc.sim.engine.Simulator`, many for a batch) and returns the steps flown.
+Each context is a :class:`Context`: the constant :class:`LoopParams`, the mutable
+:class:`LoopState` and the Params/State of the controller, FDI and allocator kinds. Which
+kernel each kind runs is fixed at compile time by its Params type (:mod:`.registry`). This
+file wires the stages and keeps the books; every equation lives in the kernels it calls.
 """
 
 from __future__ import annotations
@@ -12,185 +20,235 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._numba import kernel
-from ..control.allocation import MODE_FULL, MODE_ROLL_ONLY, allocate
-from ..control.inner import inner_integrator_rate, inner_law
-from ..control.outer import flatness_map, outer_law, outer_switching_function
-from ..control.yaw import yaw_error, yaw_law
-from ..environment.dryden import dryden_step
-from ..plant.dynamics import dcm_body_from_earth, motor_lag_step, rk4_step, rotor_forces
-from ..scenarios.trajectory import reference
+from .._numba import inline_kernel, kernel
+from ..allocation.modes import decide_mode
+from ..environment.dryden import DrydenDiscrete, dryden_step
+from ..plant.dynamics import PlantParams, RK4Work, dcm_body_from_earth, motor_lag_step, rk4_step, rotor_forces
+from ..scenarios.trajectory import TrajParams, reference
+from . import records as R
+from .contracts import ControllerOutput, Measured, Report
+from .registry import allocator_step, controller_step, fdi_step
+
+#: Exit status of a run (LoopState.status).
+RUNNING, DONE, NON_FINITE, TILT, POSITION = -1, 0, 1, 2, 3
+FAULT_PROPELLER, FAULT_MOTOR = 0, 1
+FAULT_KINDS = ("propeller", "motor")
 
 
-class CtrlParams(NamedTuple):
-    M_in: np.ndarray  # (2, 4)
-    Phi_in: np.ndarray  # (2, 2)
-    P2_in: np.ndarray  # (2, 2)
-    rho_in: float
-    delta_in: float
-    inner_form: int
-    M_out: np.ndarray  # (3, 6)
-    Phi_out: np.ndarray  # (3, 3)
-    rho_out: float
-    delta_out: float
-    outer_form: int
-    Kp: float
-    Kd: float
-    Ki: float
-    psi_d: float  # rad
-    c1: float  # (Iyy - Izz)/Ixx
-    c2: float  # (Izz - Ixx)/Iyy
+class FaultParams(NamedTuple):
+    """True rotor faults (the actuator stage): one event per rotor at most.
+
+    onset_s (n,) [s] (inf = never); w_final (n,) effectiveness once developed; ramp_s (n,)
+    [s] linear ramp from 1 to w_final (0 = a step); kind (n,) int64: FAULT_PROPELLER (thrust
+    and drag torque scale by w, the motor keeps its speed) or FAULT_MOTOR (the rotor turns
+    at sqrt(w) times its speed, so thrust and torque scale by w; 0 = stopped).
+    """
+
+    onset_s: np.ndarray
+    w_final: np.ndarray
+    ramp_s: np.ndarray
+    kind: np.ndarray
 
 
-class Schedules(NamedTuple):
-    """Piecewise-constant fault schedules (D7). Segment k holds from t[k] to t[k+1]."""
+class TelemetryParams(NamedTuple):
+    """ESC rotor-speed telemetry: sigma_rpm noise, a new sample every ``every`` steps,
+    ``delay`` steps late. Off: Measured.rotor_rpm stays NaN."""
 
-    true_t: np.ndarray  # (Kt,) s, true_t[0] = 0
-    true_w: np.ndarray  # (Kt, n) true effectiveness
-    rep_t: np.ndarray  # (Kr,) s
-    rep_A: np.ndarray  # (Kr, n, 6) allocation matrices from the FDI report
-    rep_A_minus: np.ndarray  # (Kr, n, n, 6) the same with rotor i taken out (redistribution)
-    redistribute: bool
-    rep_mode: np.ndarray  # (Kr,) int64
-    rep_axis: np.ndarray  # (Kr, 2)
-    rep_w: np.ndarray  # (Kr, n) reported effectiveness (for the unallocated wrench)
+    enabled: bool
+    sigma_rpm: float
+    every: int
+    delay: int
 
 
-class Limits(NamedTuple):
+class LoopParams(NamedTuple):
+    P: PlantParams
+    T: TrajParams
+    F: FaultParams
+    telem: TelemetryParams
+    D: DrydenDiscrete
+    dt: float  # s
+    n_total: int  # steps of the whole run
+    wind_on: bool
+    noise_sigma: np.ndarray  # (12,)
+    cos_tilt_max: float
     tilt_max_rad: float
     pos_err_max_m: float
     u_max: float  # rpm^2 (inf = none)
+    pair_axis: bool  # D9
+    t_after: float  # s: metrics "after the climb"
+    t_half: float  # s: second-half window
+    log_every: int
 
 
-# log channel layout (names in octoftc.sim.engine.LOG_CHANNELS)
-LOG_T = 0
-LOG_X = 1
-LOG_XM = 13
-LOG_PD = 25
-LOG_VD = 28
-LOG_ATT_D = 31
-LOG_S_IN = 34
-LOG_S_OUT = 36
-LOG_DEMAND = 39
-LOG_UNALLOC = 43
-LOG_WIND = 47
-LOG_MODE = 53
-LOG_ROTOR = 54
+class LoopState(NamedTuple):
+    k: np.ndarray  # (1,) int64 steps flown
+    status: np.ndarray  # (1,) int64: RUNNING, DONE or a failure code
+    fail_t: np.ndarray  # (1,) s
+    fail_idx: np.ndarray  # (1,) int64 state index (non-finite)
+    fail_val: np.ndarray  # (1,) the offending value (tilt [rad], error [m], state)
+    x: np.ndarray  # (12,) true state
+    xn: np.ndarray  # (12,)
+    work: RK4Work
+    xw: np.ndarray  # Dryden filter state
+    wbuf: np.ndarray
+    y6: np.ndarray  # (6,) air in the turbulence (earth) frame
+    wind_b: np.ndarray  # (6,) air in body axes
+    Rt: np.ndarray  # (3, 3)
+    rng_wind: np.random.Generator
+    rng_noise: np.random.Generator
+    rng_telem: np.random.Generator
+    meas: Measured
+    report: Report
+    mode_version: np.ndarray  # (1,) int64: report version the mode was decided for
+    ref: np.ndarray  # (11,)
+    cout: ControllerOutput
+    u: np.ndarray  # (n,) commands [rpm^2]
+    u_app: np.ndarray  # (n,) applied speeds squared [rpm^2]
+    speed_rpm: np.ndarray  # (n,) motor speeds (lag state) [rpm]
+    speed_act: np.ndarray  # (n,) actual rotor speeds (motor faults) [rpm]
+    w_true: np.ndarray  # (n,)
+    w_plant: np.ndarray  # (n,)
+    telem_buf: np.ndarray  # (delay + 1, n)
+    f5: np.ndarray  # (5,)
+    acc: np.ndarray  # metric accumulators (records.ACCUMULATORS)
+    clip: np.ndarray  # (n,) int64
+    log: np.ndarray  # (N, C)
+    i_log: np.ndarray  # (1,) int64
 
-# metric accumulator layout
-(MET_N_AFTER, MET_POS_SQ, MET_POS_MAX, MET_Z_SQ, MET_S_IN_MAX, MET_S_OUT_MAX, MET_R_SUM,
- MET_R_ABS_MAX, MET_PHID_SUM, MET_THETAD_SUM, MET_TILT_SQ, MET_TILT_MAX, MET_WIND_MAX,
- MET_GUST_MAX, MET_SAT_STEPS, MET_STEPS, MET_N_HALF) = range(17)
-MET_ROTOR = 17  # then n sums (second half), then n maxima (whole run)
+
+class Context(NamedTuple):
+    lp: LoopParams
+    ls: LoopState
+    cp: object  # controller Params
+    cs: object  # controller State
+    fp: object  # FDI Params
+    fs: object  # FDI State
+    ap: object  # allocator Params
+    as_: object  # allocator State
 
 
 @kernel
-def run_closed_loop(x0, n_steps, dt, P, C, T, S, L, wind_on, D, xw, rng_wind, wbuf, noise_sigma, rng_noise,
-                    t_after, t_half, log_every, log, metrics, clip_count, speed_rpm):
-    """Fly ``n_steps`` steps of ``dt`` seconds. Returns (status, t_fail, index, value).
+def true_effectiveness(t, F, w_out):
+    """w_i(t) of the true fault events: 1 before onset, a linear ramp, then w_final."""
+    for i in range(F.onset_s.shape[0]):
+        t0 = F.onset_s[i]
+        if t < t0:
+            w_out[i] = 1.0
+        elif F.ramp_s[i] > 0.0 and t < t0 + F.ramp_s[i]:
+            w_out[i] = 1.0 + (F.w_final[i] - 1.0) * (t - t0) / F.ramp_s[i]
+        else:
+            w_out[i] = F.w_final[i]
 
-    status: 0 completed; 1 non-finite state (index = state); 2 tilt beyond the bound
-    (value = tilt [rad]); 3 position error beyond the bound (value = error [m]).
+
+@kernel
+def actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant):
+    """Apply the true faults to the lagged motor speeds: a ``propeller`` fault scales
+    thrust and torque through w (the rotor keeps its speed); a ``motor`` fault turns the
+    rotor at sqrt(w) times its speed (u_app *= w), which also changes Omega_r and telemetry."""
+    for i in range(w_true.shape[0]):
+        if F.kind[i] == FAULT_MOTOR:
+            u_app[i] *= w_true[i]
+            speed_act[i] = speed_rpm[i] * math.sqrt(w_true[i])
+            w_plant[i] = 1.0
+        else:
+            speed_act[i] = speed_rpm[i]
+            w_plant[i] = w_true[i]
+
+
+@kernel
+def _run(c, n_steps, u_ext, external):
+    """Fly up to ``n_steps`` steps of dt of context ``c``; returns the steps flown.
+
+    The step body is written inline in the loop: a call per step would pass the whole
+    context by value and reference-count each of its arrays every step (about 2 us).
     """
-    n = P.B.shape[1]
-    x = x0.copy()
-    xn = np.zeros(12)
-    xm = np.zeros(12)
-    work = (np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(5))
-    Rm = np.zeros((3, 3))
-    Rt = np.zeros((3, 3))
-    ref = np.zeros(9)
-    y6 = np.zeros(6)
-    wind_b = np.zeros(6)
-    x_c = np.zeros(3)
-    x_r = np.zeros(2)
-    yaw_int = 0.0
-    pos = np.zeros(3)
-    vel = np.zeros(3)
-    s_out = np.zeros(3)
-    u_o = np.zeros(3)
-    fm = np.zeros(3)
-    att = np.zeros(2)
-    rates = np.zeros(2)
-    att_d = np.zeros(2)
-    s_in = np.zeros(2)
-    vhat = np.zeros(2)
-    dxr = np.zeros(2)
-    dem = np.zeros(6)
-    f5 = np.zeros(5)
-    u = np.zeros(n)
-    u_app = np.zeros(n)
-    kt = 0
-    kr = 0
-    Kt = S.true_t.shape[0]
-    Kr = S.rep_t.shape[0]
-    Ixx, Iyy = P.Ixx, P.Iyy
-    i_log = 0
-    cos_tilt_max = math.cos(L.tilt_max_rad)
-    for k in range(n_steps):
+    lp = c.lp
+    S = c.ls
+    P = lp.P
+    dt = lp.dt
+    n = S.u.shape[0]
+    x = S.x
+    xn = S.xn
+    report = S.report
+    meas = S.meas
+    xm = meas.x
+    y6 = S.y6
+    wind_b = S.wind_b
+    Rt = S.Rt
+    ref = S.ref
+    u = S.u
+    cout = S.cout
+    acc = S.acc
+    log = S.log
+    sig = lp.noise_sigma
+    diag = cout.diag
+    att_d = cout.att_d
+    flown = 0
+    for _ in range(n_steps):
+        k = S.k[0]
         t = k * dt
-        while kt + 1 < Kt and t >= S.true_t[kt + 1]:
-            kt += 1
-        while kr + 1 < Kr and t >= S.rep_t[kr + 1]:
-            kr += 1
-        w_true = S.true_w[kt]
-        A_alloc = S.rep_A[kr]
-        mode = S.rep_mode[kr]
-        axis = S.rep_axis[kr]
-        single = mode == MODE_ROLL_ONLY
+        flown += 1
+
+        # --- faults: the true effectiveness at t
+        true_effectiveness(t, lp.F, S.w_true)
 
         # --- air: Dryden gusts (turbulence frame = earth axes) rotated into body axes
-        if wind_on:
+        if lp.wind_on:
             dcm_body_from_earth(x[0], x[1], x[2], Rt)
-            dryden_step(xw, D, rng_wind, wbuf, y6)
+            dryden_step(S.xw, lp.D, S.rng_wind, S.wbuf, y6)
             for i in range(3):
                 wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
                 wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
 
-        # --- sensors (D4): the controller sees x + noise, the plant integrates x
+        # --- sensors (D4): the flight controller sees x + noise; ESC telemetry (optional)
         for j in range(12):
-            xm[j] = x[j] + noise_sigma[j] * rng_noise.standard_normal() if noise_sigma[j] > 0.0 else x[j]
+            xm[j] = x[j] + sig[j] * S.rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
+        tp = lp.telem
+        if tp.enabled:
+            buf = S.telem_buf
+            d = buf.shape[0]
+            if k % tp.every == 0:
+                slot = (k // tp.every) % d
+                for i in range(n):
+                    buf[slot, i] = S.speed_act[i] + (tp.sigma_rpm * S.rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0)
+                old = (k // tp.every - tp.delay) % d
+                if k // tp.every >= tp.delay:
+                    for i in range(n):
+                        meas.rotor_rpm[i] = buf[old, i]
 
-        # --- reference (D6)
-        reference(t, T, ref)
+        # --- fdi: the report, then the mode rule (D8, D9) when the report changed
+        fdi_step(c.fp, c.fs, t, dt, meas, meas.u_last, report)
+        if report.version[0] != S.mode_version[0]:
+            report.mode[0] = decide_mode(P.B, report.w, P.Ixx, P.Iyy, lp.pair_axis, report.mode_hint[0], report.axis)
+            S.mode_version[0] = report.version[0]
+        mode = report.mode[0]
 
-        # --- outer loop (73)-(95)
-        dcm_body_from_earth(xm[0], xm[1], xm[2], Rm)
-        for i in range(3):
-            pos[i] = xm[9 + i]
-            vel[i] = Rm[0, i] * xm[3] + Rm[1, i] * xm[4] + Rm[2, i] * xm[5]
-        outer_switching_function(C.M_out, x_c, pos, vel, ref[0:3], ref[3:6], C.outer_form, s_out)
-        outer_law(C.M_out, C.Phi_out, C.rho_out, C.delta_out, x_c, pos, vel, ref[0:3], ref[3:6], ref[6:9],
-                  C.outer_form, s_out, u_o)
-        flatness_map(u_o, xm[2], P.mass, P.g, fm)
-        Fzd = fm[0]
-        att_d[0] = fm[1]
-        att_d[1] = fm[2]
+        # --- guidance
+        reference(t, lp.T, ref)
 
-        # --- inner loop (17)-(48)
-        att[0] = xm[0]
-        att[1] = xm[1]
-        rates[0] = xm[6]
-        rates[1] = xm[7]
-        inner_law(C.M_in, C.Phi_in, C.P2_in, C.rho_in, C.delta_in, x_r, att, rates, att_d, C.inner_form,
-                  axis, single, s_in, vhat)
+        # --- controller and allocator (bypassed by external rotor commands)
+        nclip = 0
+        if external:
+            for i in range(n):
+                s = u_ext[i]
+                if not (s >= 0.0):  # negative or NaN
+                    s = 0.0
+                    S.clip[i] += 1
+                    nclip += 1
+                elif s > lp.u_max:
+                    s = lp.u_max
+                    S.clip[i] += 1
+                    nclip += 1
+                u[i] = s
+        else:
+            controller_step(c.cp, c.cs, t, dt, meas, ref, report, cout)
+            nclip = allocator_step(c.ap, c.as_, report, cout, lp.u_max, u, S.clip)
+        for i in range(n):
+            meas.u_last[i] = u[i]
 
-        # --- yaw (101)-(102), only in full mode (Table 1)
-        eps = yaw_error(C.psi_d, xm[2])
-        Nd = 0.0
-        if mode == MODE_FULL:
-            Nd = yaw_law(C.Kp, C.Kd, C.Ki, P.Izz, eps, xm[8], yaw_int)
-
-        # --- allocation (67), (96)-(100)
-        dem[0] = Fzd
-        dem[1] = Nd
-        dem[2] = vhat[0]
-        dem[3] = vhat[1]
-        dem[4] = C.c1 * xm[7] * xm[8]
-        dem[5] = C.c2 * xm[6] * xm[8]
-        nclip = allocate(A_alloc, S.rep_A_minus[kr], S.redistribute, S.rep_w[kr], dem, L.u_max, u, clip_count)
-        # motor lag (D5): speed_rpm becomes the rotor speeds of this step, u_app their squares
-        motor_lag_step(speed_rpm, u, P.motor_tau, dt, u_app)
+        # --- actuators: motor lag (D5), then the true faults
+        motor_lag_step(S.speed_rpm, u, P.motor_tau, dt, S.u_app)
+        actuators(lp.F, S.w_true, S.speed_rpm, S.u_app, S.speed_act, S.w_plant)
 
         # --- books: metrics and log
         ex = x[9] - ref[0]
@@ -199,96 +257,118 @@ def run_closed_loop(x0, n_steps, dt, P, C, T, S, L, wind_on, D, xw, rng_wind, wb
         epos = math.sqrt(ex * ex + ey * ey + ez * ez)
         ct = math.cos(x[0]) * math.cos(x[1])
         tilt = math.acos(min(1.0, max(-1.0, ct)))
-        metrics[MET_STEPS] += 1.0
+        acc[R.ACC_STEPS] += 1.0
+        acc[R.ACC_MODE_STEPS + mode] += 1.0
+        acc[R.ACC_MODE_LAST] = mode
         if nclip > 0:
-            metrics[MET_SAT_STEPS] += 1.0
-        if wind_on:
+            acc[R.ACC_SAT_STEPS] += 1.0
+        if lp.wind_on:
             ws = math.sqrt(y6[0] * y6[0] + y6[1] * y6[1] + y6[2] * y6[2])
             gs = math.sqrt(y6[3] * y6[3] + y6[4] * y6[4] + y6[5] * y6[5])
-            metrics[MET_WIND_MAX] = max(metrics[MET_WIND_MAX], ws)
-            metrics[MET_GUST_MAX] = max(metrics[MET_GUST_MAX], gs)
-        if t >= t_after:
-            metrics[MET_N_AFTER] += 1.0
-            metrics[MET_POS_SQ] += epos * epos
-            metrics[MET_POS_MAX] = max(metrics[MET_POS_MAX], epos)
-            metrics[MET_Z_SQ] += ez * ez
+            acc[R.ACC_WIND_MAX] = max(acc[R.ACC_WIND_MAX], ws)
+            acc[R.ACC_GUST_MAX] = max(acc[R.ACC_GUST_MAX], gs)
+        if t >= lp.t_after:
+            acc[R.ACC_N_AFTER] += 1.0
+            acc[R.ACC_POS_SQ] += epos * epos
+            acc[R.ACC_POS_MAX] = max(acc[R.ACC_POS_MAX], epos)
+            acc[R.ACC_Z_SQ] += ez * ez
             for i in range(2):
-                metrics[MET_S_IN_MAX] = max(metrics[MET_S_IN_MAX], abs(s_in[i]))
+                acc[R.ACC_S_IN_MAX] = max(acc[R.ACC_S_IN_MAX], abs(diag[i]))
             for i in range(3):
-                metrics[MET_S_OUT_MAX] = max(metrics[MET_S_OUT_MAX], abs(s_out[i]))
-            metrics[MET_R_SUM] += x[8]
-            metrics[MET_R_ABS_MAX] = max(metrics[MET_R_ABS_MAX], abs(x[8]))
-            metrics[MET_PHID_SUM] += abs(att_d[0])
-            metrics[MET_THETAD_SUM] += abs(att_d[1])
-            metrics[MET_TILT_SQ] += tilt * tilt
-            metrics[MET_TILT_MAX] = max(metrics[MET_TILT_MAX], tilt)
-        if t >= t_half:
-            metrics[MET_N_HALF] += 1.0
+                acc[R.ACC_S_OUT_MAX] = max(acc[R.ACC_S_OUT_MAX], abs(diag[2 + i]))
+            acc[R.ACC_R_SUM] += x[8]
+            acc[R.ACC_R_ABS_MAX] = max(acc[R.ACC_R_ABS_MAX], abs(x[8]))
+            acc[R.ACC_PHID_SUM] += abs(att_d[0])
+            acc[R.ACC_THETAD_SUM] += abs(att_d[1])
+            acc[R.ACC_TILT_SQ] += tilt * tilt
+            acc[R.ACC_TILT_MAX] = max(acc[R.ACC_TILT_MAX], tilt)
+        if t >= lp.t_half:
+            acc[R.ACC_N_HALF] += 1.0
         for i in range(n):
-            om = speed_rpm[i]
-            if t >= t_half:
-                metrics[MET_ROTOR + i] += om
-            metrics[MET_ROTOR + n + i] = max(metrics[MET_ROTOR + n + i], om)
-        if log_every > 0 and k % log_every == 0 and i_log < log.shape[0]:
-            row = log[i_log]
-            row[LOG_T] = t
+            om = S.speed_act[i]
+            if t >= lp.t_half:
+                acc[R.ACC_ROTOR + i] += om
+            acc[R.ACC_ROTOR + n + i] = max(acc[R.ACC_ROTOR + n + i], om)
+        if lp.log_every > 0 and k % lp.log_every == 0 and S.i_log[0] < log.shape[0]:
+            row = log[S.i_log[0]]
+            row[R.LOG_T] = t
             for j in range(12):
-                row[LOG_X + j] = x[j]
-                row[LOG_XM + j] = xm[j]
+                row[R.LOG_X + j] = x[j]
+                row[R.LOG_XM + j] = xm[j]
             for j in range(3):
-                row[LOG_PD + j] = ref[j]
-                row[LOG_VD + j] = ref[3 + j]
-                row[LOG_S_OUT + j] = s_out[j]
-            row[LOG_ATT_D] = att_d[0]
-            row[LOG_ATT_D + 1] = att_d[1]
-            row[LOG_ATT_D + 2] = C.psi_d
-            row[LOG_S_IN] = s_in[0]
-            row[LOG_S_IN + 1] = s_in[1]
-            Ld = Ixx * (vhat[0] - dem[4])
-            Md = Iyy * (vhat[1] - dem[5])
-            row[LOG_DEMAND] = Fzd
-            row[LOG_DEMAND + 1] = Ld
-            row[LOG_DEMAND + 2] = Md
-            row[LOG_DEMAND + 3] = Nd
-            rotor_forces(u, S.rep_w[kr], P, f5)  # B W u with the reported W
-            row[LOG_UNALLOC] = Fzd - f5[0]
-            row[LOG_UNALLOC + 1] = Ld - f5[1]
-            row[LOG_UNALLOC + 2] = Md - f5[2]
-            row[LOG_UNALLOC + 3] = Nd - f5[3]
+                row[R.LOG_PD + j] = ref[j]
+                row[R.LOG_VD + j] = ref[3 + j]
+                row[R.LOG_ATT_D + j] = att_d[j]
+            for j in range(5):
+                row[R.LOG_DIAG + j] = diag[j]
+            rotor_forces(u, report.w, P, S.f5)  # B W u with the reported W
+            for j in range(4):
+                row[R.LOG_DEMAND + j] = cout.wrench[j]
+                row[R.LOG_UNALLOC + j] = cout.wrench[j] - S.f5[j]
             for j in range(6):
-                row[LOG_WIND + j] = wind_b[j]
-            row[LOG_MODE] = mode
+                row[R.LOG_WIND + j] = wind_b[j]
+            row[R.LOG_MODE] = mode
+            row[R.LOG_VERSION] = report.version[0]
+            base = R.LOG_FIXED
             for i in range(n):
-                row[LOG_ROTOR + i] = speed_rpm[i]
-            i_log += 1
-
-        # --- controller integrators (forward Euler at the control rate)
-        for i in range(3):
-            x_c[i] += dt * (ref[i] - pos[i])
-        inner_integrator_rate(att, att_d, axis, single, dxr)
-        x_r[0] += dt * dxr[0]
-        x_r[1] += dt * dxr[1]
-        if mode == MODE_FULL:
-            yaw_int += dt * eps
+                row[base + R.LOG_SPEED * n + i] = S.speed_act[i]
+                row[base + R.LOG_W_TRUE * n + i] = S.w_true[i]
+                row[base + R.LOG_FDI_W * n + i] = report.w[i]
+                row[base + R.LOG_FDI_W_HAT * n + i] = report.w_hat[i]
+            S.i_log[0] += 1
 
         # --- plant: RK4 with input and air held over the step
-        rk4_step(x, u_app, w_true, wind_b, P, dt, work, xn)
+        rk4_step(x, S.u_app, S.w_plant, wind_b, P, dt, S.work, xn)
 
-        # --- divergence checks on the new state
+        # --- envelope: divergence checks on the new state
         t1 = t + dt
+        S.k[0] = k + 1
         for j in range(12):
             if not math.isfinite(xn[j]):
-                return 1, t1, j, xn[j]
+                S.status[0] = NON_FINITE
+                S.fail_t[0] = t1
+                S.fail_idx[0] = j
+                S.fail_val[0] = xn[j]
+                return flown
         ct = math.cos(xn[0]) * math.cos(xn[1])
-        if ct < cos_tilt_max:
-            return 2, t1, -1, math.acos(min(1.0, max(-1.0, ct)))
+        if ct < lp.cos_tilt_max:
+            S.status[0] = TILT
+            S.fail_t[0] = t1
+            S.fail_val[0] = math.acos(min(1.0, max(-1.0, ct)))
+            return flown
         # against the reference of this step (the next step's differs by v_d dt, < 1 mm)
         ex = xn[9] - ref[0]
         ey = xn[10] - ref[1]
         ez = xn[11] - ref[2]
         epos = math.sqrt(ex * ex + ey * ey + ez * ez)
-        if epos > L.pos_err_max_m:
-            return 3, t1, -1, epos
+        if epos > lp.pos_err_max_m:
+            S.status[0] = POSITION
+            S.fail_t[0] = t1
+            S.fail_val[0] = epos
+            return flown
         for j in range(12):
             x[j] = xn[j]
-    return 0, n_steps * dt, -1, 0.0
+        if k + 1 >= lp.n_total:
+            S.status[0] = DONE
+            S.fail_t[0] = t1
+            return flown
+    return flown
+
+
+@kernel
+def advance(contexts, n_steps, u_ext, external):
+    """Fly up to ``n_steps`` steps of every context (a run stops early when it ends).
+
+    contexts : numba.typed.List of :class:`Context` (all of one type)
+    u_ext : (m, n) rotor commands [rpm^2] for context m, used with ``external``
+    Returns the steps flown by the first context.
+    """
+    flown0 = 0
+    for m in range(len(contexts)):
+        c = contexts[m]
+        flown = 0
+        if c.ls.status[0] == RUNNING:
+            flown = _run(c, n_steps, u_ext[m], external)
+        if m == 0:
+            flown0 = flown
+    return flown0

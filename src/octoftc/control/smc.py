@@ -1,0 +1,239 @@
+"""Controller kind ``smc`` (the default): the paper's sliding-mode inner and outer loops and
+yaw PID as one controller stage (contract: :mod:`octoftc.sim.contracts`).
+
+Outer loop (73)-(95) -> thrust and attitude demand (flatness map, E8); inner loop (17)-(48)
+-> virtual control v_hat; yaw PID (101)-(102) in full mode only (Table 1). The stage's
+output is the wrench (F_z, Ixx (v1 - zeta1), Iyy (v2 - zeta2), N) with zeta = (c1 q r, c2 p r)
+(eq. 10, feedback linearisation E5), so that any allocator can map it; the paper's "blocks"
+allocator reads zeta separately. Gains: Table 3, designed by :mod:`octoftc.control.design`.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Literal, NamedTuple
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from .._numba import inline_kernel, kernel
+from ..allocation.modes import MODE_FULL, MODE_ROLL_ONLY
+from ..plant.dynamics import dcm_body_from_earth
+from ..scenarios.stage_config import StageConfig
+from .design import TABLE3, LoopDesign, design_loop
+from .inner import INNER_FORMS, inner_integrator_rate, inner_law
+from .outer import OUTER_FORMS, flatness_map, outer_law, outer_switching_function
+from .yaw import yaw_error, yaw_law
+from pydantic import BaseModel, ConfigDict
+from typing import Annotated
+
+_Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+_NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+
+
+class LoopGains(BaseModel):
+    """Q (diagonal), Phi = value * I (negative), rho, delta of one loop (Table 3)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    Q: list[_Pos]
+    Phi: float = Field(..., lt=0.0, allow_inf_nan=False, description="Phi = value * I (must be negative: stable)")
+    rho: _NonNeg
+    delta: _Pos
+
+
+class YawGains(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    Kp: _NonNeg = 4.0
+    Kd: _NonNeg = 4.0
+    Ki: _NonNeg = 0.1
+
+
+def _table3(loop: str) -> dict:
+    t = TABLE3[loop]
+    return {"Q": list(t["Q_diag"]), "Phi": t["Phi"], "rho": t["rho"], "delta": t["delta"]}
+
+
+class Config(StageConfig):
+    """``[controller] kind = "smc"``: the forms of E7 and the gains of Table 3 (docs/controller.md)."""
+
+    kind: Literal["smc"] = "smc"
+    inner_form: Literal["tracking", "literal"] = "tracking"
+    outer_form: Literal["full-reference", "position", "literal"] = "full-reference"
+    inner: LoopGains = LoopGains(**_table3("inner"))
+    outer: LoopGains = LoopGains(**_table3("outer"))
+    yaw: YawGains = YawGains()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _fill_gains(cls, data):
+        # a partial [controller.inner] / [controller.outer] table keeps Table 3 for the rest
+        if isinstance(data, dict):
+            data = dict(data)
+            for key in ("inner", "outer"):
+                if isinstance(data.get(key), dict):
+                    data[key] = {**_table3(key), **data[key]}
+        return data
+
+    @model_validator(mode="after")
+    def _q_lengths(self):
+        if len(self.inner.Q) != 6:
+            raise ValueError(f"controller.inner.Q must have 6 entries, got {len(self.inner.Q)}")
+        if len(self.outer.Q) != 9:
+            raise ValueError(f"controller.outer.Q must have 9 entries, got {len(self.outer.Q)}")
+        return self
+
+
+class Designs(NamedTuple):
+    inner: LoopDesign
+    outer: LoopDesign
+
+
+def designs(config: Config) -> Designs:
+    """The two loop designs of an ``smc`` table (Table 3 by default); cached per set of gains."""
+    ci, co = config.inner, config.outer
+    return _designs(tuple(ci.Q), ci.Phi, ci.rho, ci.delta, tuple(co.Q), co.Phi, co.rho, co.delta)
+
+
+@lru_cache(maxsize=64)
+def _designs(qi, phii, rhoi, deltai, qo, phio, rhoo, deltao) -> Designs:
+    from ..errors import ConfigError
+
+    try:
+        d = Designs(inner=design_loop("inner", qi, phii * np.eye(2), rhoi, deltai, 2),
+                    outer=design_loop("outer", qo, phio * np.eye(3), rhoo, deltao, 3))
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ConfigError(f"field 'controller.inner'/'controller.outer': the sliding-surface design failed "
+                          f"({exc}); use moderate positive Q entries", field="controller") from None
+    for lp in d:
+        if not (np.all(np.isfinite(lp.M)) and np.all(np.isfinite(lp.P2))):
+            raise ConfigError(f"field 'controller.{lp.name}': the design gave non-finite gains (Q = {list(np.diag(lp.Q))}); "
+                              "use moderate positive Q entries", field=f"controller.{lp.name}.Q")
+        for a in (lp.M, lp.Phi, lp.P2, lp.S, lp.P, lp.A11_hat, lp.S_r):
+            a.setflags(write=False)
+    return d
+
+
+class Params(NamedTuple):
+    M_in: np.ndarray  # (2, 4)
+    Phi_in: np.ndarray  # (2, 2)
+    P2_in: np.ndarray  # (2, 2)
+    rho_in: float
+    delta_in: float
+    inner_form: int
+    M_out: np.ndarray  # (3, 6)
+    Phi_out: np.ndarray  # (3, 3)
+    rho_out: float
+    delta_out: float
+    outer_form: int
+    Kp: float
+    Kd: float
+    Ki: float
+    c1: float  # (Iyy - Izz)/Ixx
+    c2: float  # (Izz - Ixx)/Iyy
+    mass: float  # kg
+    g: float  # m/s^2
+    Ixx: float  # kg m^2
+    Iyy: float
+    Izz: float
+
+
+class State(NamedTuple):
+    x_c: np.ndarray  # (3,) outer integral states [m s]
+    x_r: np.ndarray  # (2,) inner integral states [rad s]
+    yaw_int: np.ndarray  # (1,) integral of the yaw error [rad s]
+    Rm: np.ndarray  # (3, 3) scratch: DCM of the measured attitude
+    pos: np.ndarray  # (3,) scratch
+    vel: np.ndarray  # (3,)
+    s_out: np.ndarray  # (3,)
+    u_o: np.ndarray  # (3,)
+    fm: np.ndarray  # (3,)
+    att: np.ndarray  # (2,)
+    rates: np.ndarray  # (2,)
+    att_d: np.ndarray  # (2,)
+    s_in: np.ndarray  # (2,)
+    vhat: np.ndarray  # (2,)
+    dxr: np.ndarray  # (2,)
+
+
+def build(config: Config, vehicle, dt: float, B) -> Params:
+    d = designs(config)
+    Ixx, Iyy, Izz = (float(v) for v in vehicle.inertia_kgm2)
+    return Params(np.ascontiguousarray(d.inner.M), d.inner.Phi, d.inner.P2, d.inner.rho, d.inner.delta,
+                  INNER_FORMS.index(config.inner_form), np.ascontiguousarray(d.outer.M), d.outer.Phi, d.outer.rho,
+                  d.outer.delta, OUTER_FORMS.index(config.outer_form), config.yaw.Kp, config.yaw.Kd, config.yaw.Ki,
+                  (Iyy - Izz) / Ixx, (Izz - Ixx) / Iyy, float(vehicle.mass_kg), float(vehicle.gravity_mps2),
+                  Ixx, Iyy, Izz)
+
+
+def init_state(params: Params) -> State:
+    z = np.zeros
+    return State(z(3), z(2), z(1), z((3, 3)), z(3), z(3), z(3), z(3), z(3), z(2), z(2), z(2), z(2), z(2), z(2))
+
+
+@kernel
+def reset(params, state):
+    state.x_c[:] = 0.0
+    state.x_r[:] = 0.0
+    state.yaw_int[0] = 0.0
+
+
+@inline_kernel
+def step(params, state, t, dt, meas, ref, report, out):
+    """One control step: outer loop, flatness map, inner loop, yaw, then the integrators
+    (forward Euler at the control rate). Reads the measured state only."""
+    C = params
+    S = state
+    xm = meas.x
+    mode = report.mode[0]
+    axis = report.axis
+    single = mode == MODE_ROLL_ONLY
+    # --- outer loop (73)-(95)
+    dcm_body_from_earth(xm[0], xm[1], xm[2], S.Rm)
+    Rm = S.Rm
+    for i in range(3):
+        S.pos[i] = xm[9 + i]
+        S.vel[i] = Rm[0, i] * xm[3] + Rm[1, i] * xm[4] + Rm[2, i] * xm[5]
+    outer_switching_function(C.M_out, S.x_c, S.pos, S.vel, ref[0:3], ref[3:6], C.outer_form, S.s_out)
+    outer_law(C.M_out, C.Phi_out, C.rho_out, C.delta_out, S.x_c, S.pos, S.vel, ref[0:3], ref[3:6], ref[6:9],
+              C.outer_form, S.s_out, S.u_o)
+    flatness_map(S.u_o, xm[2], C.mass, C.g, S.fm)
+    Fzd = S.fm[0]
+    S.att_d[0] = S.fm[1]
+    S.att_d[1] = S.fm[2]
+    # --- inner loop (17)-(48)
+    S.att[0] = xm[0]
+    S.att[1] = xm[1]
+    S.rates[0] = xm[6]
+    S.rates[1] = xm[7]
+    inner_law(C.M_in, C.Phi_in, C.P2_in, C.rho_in, C.delta_in, S.x_r, S.att, S.rates, S.att_d, C.inner_form,
+              axis, single, S.s_in, S.vhat)
+    # --- yaw (101)-(102), only in full mode (Table 1)
+    psi_d = ref[9]
+    eps = yaw_error(psi_d, xm[2])
+    Nd = 0.0
+    if mode == MODE_FULL:
+        Nd = yaw_law(C.Kp, C.Kd, C.Ki, C.Izz, eps, xm[8], S.yaw_int[0])
+    # --- the wrench: (v - zeta) scaled by the inertia (eq. 10, 16)
+    z1 = C.c1 * xm[7] * xm[8]
+    z2 = C.c2 * xm[6] * xm[8]
+    out.wrench[0] = Fzd
+    out.wrench[1] = C.Ixx * (S.vhat[0] - z1)
+    out.wrench[2] = C.Iyy * (S.vhat[1] - z2)
+    out.wrench[3] = Nd
+    out.zeta[0] = z1
+    out.zeta[1] = z2
+    out.att_d[0] = S.att_d[0]
+    out.att_d[1] = S.att_d[1]
+    out.att_d[2] = psi_d
+    out.diag[0] = S.s_in[0]
+    out.diag[1] = S.s_in[1]
+    for i in range(3):
+        out.diag[2 + i] = S.s_out[i]
+    # --- integrators (forward Euler at the control rate)
+    for i in range(3):
+        S.x_c[i] += dt * (ref[i] - S.pos[i])
+    inner_integrator_rate(S.att, S.att_d, axis, single, S.dxr)
+    S.x_r[0] += dt * S.dxr[0]
+    S.x_r[1] += dt * S.dxr[1]
+    if mode == MODE_FULL:
+        S.yaw_int[0] += dt * eps

@@ -1,0 +1,1 @@
+"""Fault detection and isolation: the stages selected by ``fdi.kind`` that write the fault report."""

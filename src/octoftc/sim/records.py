@@ -1,0 +1,237 @@
+"""One declaration of what a run records: the log channels, the metric accumulators and
+the metrics (with their units and Parquet types).
+
+Everything else is generated from these tables: the column offsets the compiled loop
+writes (module constants such as :data:`LOG_X`, frozen into the kernels by Numba), the
+channel names and units of ``timeseries.nc``, the keys of ``metrics.json`` and the metric
+columns of a sweep's Parquet schema. Adding a metric is one accumulator line, one metric
+line and the line of the loop that accumulates it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from ..plant.dynamics import STATE_NAMES, STATE_UNITS
+
+
+class Block(NamedTuple):
+    """A run of log columns: fixed names, or one per rotor (``per_rotor``: name pattern with {i})."""
+
+    key: str
+    names: tuple
+    units: tuple
+    description: str
+    per_rotor: bool = False
+
+
+#: The log, in column order: fixed blocks first, then the per-rotor blocks (n columns each).
+LOG_BLOCKS = (
+    Block("t", ("t",), ("s",), "simulation time"),
+    Block("x", STATE_NAMES, STATE_UNITS, "true state"),
+    Block("xm", tuple(n + "_meas" for n in STATE_NAMES), STATE_UNITS, "measured state (D4 noise)"),
+    Block("pos_d", ("x_d", "y_d", "z_d"), ("m",) * 3, "reference position (NED)"),
+    Block("vel_d", ("vx_d", "vy_d", "vz_d"), ("m/s",) * 3, "reference velocity (NED)"),
+    Block("att_d", ("phi_d", "theta_d", "psi_d"), ("rad",) * 3, "attitude demand"),
+    Block("diag", ("s_phi", "s_theta", "s_x", "s_y", "s_z"), ("rad/s", "rad/s", "m/s", "m/s", "m/s"),
+          "controller diagnostics (SMC: switching functions)"),
+    Block("demand", ("Fz_demand", "L_demand", "M_demand", "N_demand"), ("N", "N m", "N m", "N m"), "wrench demand"),
+    Block("unalloc", ("Fz_unallocated", "L_unallocated", "M_unallocated", "N_unallocated"), ("N", "N m", "N m", "N m"),
+          "demand minus B W_reported u"),
+    Block("wind", ("wind_u", "wind_v", "wind_w", "gust_p", "gust_q", "gust_r"),
+          ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s"), "air in body axes"),
+    Block("mode", ("mode",), ("1",), "control mode of the report (0 full, 1 no-yaw, 2 roll-only, 3 none)"),
+    Block("fdi_version", ("fdi_version",), ("1",), "fault-report version counter"),
+    Block("speed", ("rotor{i}_speed",), ("rpm",), "rotor speed (after lag and motor faults)", True),
+    Block("w_true", ("w_true{i}",), ("1",), "true effectiveness", True),
+    Block("fdi_w", ("fdi_w{i}",), ("1",), "reported effectiveness (the decision)", True),
+    Block("fdi_w_hat", ("fdi_w_hat{i}",), ("1",), "raw effectiveness estimate", True),
+)
+
+_off = 0
+LOG_OFFSET: dict[str, int] = {}
+_rotor_index = 0
+LOG_ROTOR_BLOCK: dict[str, int] = {}
+for _b in LOG_BLOCKS:
+    if _b.per_rotor:
+        LOG_ROTOR_BLOCK[_b.key] = _rotor_index
+        _rotor_index += 1
+    else:
+        LOG_OFFSET[_b.key] = _off
+        _off += len(_b.names)
+LOG_FIXED = _off
+N_ROTOR_BLOCKS = _rotor_index
+
+# offsets the loop writes (Numba freezes module globals into the kernels)
+LOG_T = LOG_OFFSET["t"]
+LOG_X = LOG_OFFSET["x"]
+LOG_XM = LOG_OFFSET["xm"]
+LOG_PD = LOG_OFFSET["pos_d"]
+LOG_VD = LOG_OFFSET["vel_d"]
+LOG_ATT_D = LOG_OFFSET["att_d"]
+LOG_DIAG = LOG_OFFSET["diag"]
+LOG_DEMAND = LOG_OFFSET["demand"]
+LOG_UNALLOC = LOG_OFFSET["unalloc"]
+LOG_WIND = LOG_OFFSET["wind"]
+LOG_MODE = LOG_OFFSET["mode"]
+LOG_VERSION = LOG_OFFSET["fdi_version"]
+LOG_SPEED = LOG_ROTOR_BLOCK["speed"]  # per-rotor block index: column = LOG_FIXED + block * n + i
+LOG_W_TRUE = LOG_ROTOR_BLOCK["w_true"]
+LOG_FDI_W = LOG_ROTOR_BLOCK["fdi_w"]
+LOG_FDI_W_HAT = LOG_ROTOR_BLOCK["fdi_w_hat"]
+
+
+def log_channels(n_rotors: int) -> list[tuple[str, str]]:
+    """(name, unit) of every logged column, in the order the loop writes them."""
+    fixed, rotor = [], []
+    for b in LOG_BLOCKS:
+        if b.per_rotor:
+            rotor += [(b.names[0].format(i=i + 1), b.units[0]) for i in range(n_rotors)]
+        else:
+            fixed += list(zip(b.names, b.units))
+    return fixed + rotor
+
+
+def log_descriptions(n_rotors: int) -> dict[str, str]:
+    out = {}
+    for b in LOG_BLOCKS:
+        names = [b.names[0].format(i=i + 1) for i in range(n_rotors)] if b.per_rotor else b.names
+        for nm in names:
+            out[nm] = b.description
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# metric accumulators (sums and maxima the loop keeps step by step)
+# ---------------------------------------------------------------------------------------
+
+#: (name, size): size 'n' = one per rotor.
+ACCUMULATORS = (
+    ("n_after", 1), ("pos_sq", 1), ("pos_max", 1), ("z_sq", 1), ("s_in_max", 1), ("s_out_max", 1), ("r_sum", 1),
+    ("r_abs_max", 1), ("phid_sum", 1), ("thetad_sum", 1), ("tilt_sq", 1), ("tilt_max", 1), ("wind_max", 1),
+    ("gust_max", 1), ("sat_steps", 1), ("steps", 1), ("n_half", 1), ("mode_steps", 4), ("mode_last", 1),
+    ("rotor_sum_half", "n"), ("rotor_max", "n"),
+)
+_a = 0
+ACC_OFFSET: dict[str, int] = {}
+for _name, _size in ACCUMULATORS:
+    if _size == "n":
+        continue
+    ACC_OFFSET[_name] = _a
+    _a += _size
+ACC_FIXED = _a
+ACC_N_AFTER = ACC_OFFSET["n_after"]
+ACC_POS_SQ = ACC_OFFSET["pos_sq"]
+ACC_POS_MAX = ACC_OFFSET["pos_max"]
+ACC_Z_SQ = ACC_OFFSET["z_sq"]
+ACC_S_IN_MAX = ACC_OFFSET["s_in_max"]
+ACC_S_OUT_MAX = ACC_OFFSET["s_out_max"]
+ACC_R_SUM = ACC_OFFSET["r_sum"]
+ACC_R_ABS_MAX = ACC_OFFSET["r_abs_max"]
+ACC_PHID_SUM = ACC_OFFSET["phid_sum"]
+ACC_THETAD_SUM = ACC_OFFSET["thetad_sum"]
+ACC_TILT_SQ = ACC_OFFSET["tilt_sq"]
+ACC_TILT_MAX = ACC_OFFSET["tilt_max"]
+ACC_WIND_MAX = ACC_OFFSET["wind_max"]
+ACC_GUST_MAX = ACC_OFFSET["gust_max"]
+ACC_SAT_STEPS = ACC_OFFSET["sat_steps"]
+ACC_STEPS = ACC_OFFSET["steps"]
+ACC_N_HALF = ACC_OFFSET["n_half"]
+ACC_MODE_STEPS = ACC_OFFSET["mode_steps"]
+ACC_MODE_LAST = ACC_OFFSET["mode_last"]
+ACC_ROTOR = ACC_FIXED  # then n sums (second half), then n maxima (whole run)
+
+
+def accumulator_size(n_rotors: int) -> int:
+    return ACC_FIXED + sum(n_rotors for _, s in ACCUMULATORS if s == "n")
+
+
+def new_accumulators(n_rotors: int) -> np.ndarray:
+    acc = np.zeros(accumulator_size(n_rotors))
+    acc[ACC_MODE_LAST] = -1.0
+    return acc
+
+
+# ---------------------------------------------------------------------------------------
+# metrics: key, unit, Parquet type, how it follows from the accumulators
+# ---------------------------------------------------------------------------------------
+
+class Metric(NamedTuple):
+    key: str
+    unit: str
+    arrow: str  # 'f64', 'i64', 'list_f64'
+    description: str
+    value: Callable  # (acc, n) -> value
+
+
+def _fin(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _ratio(s, c):
+    return s / c if c > 0 else math.nan
+
+
+def _after(fn):
+    return lambda a, n: _fin(fn(a, n)) if a[ACC_N_AFTER] > 0 else None
+
+
+MODE_NAMES = ("full", "no-yaw", "roll-only", "none")
+
+METRICS = (
+    Metric("position_rms_error_m", "m", "f64", "3-D position error RMS after the climb",
+           _after(lambda a, n: math.sqrt(a[ACC_POS_SQ] / a[ACC_N_AFTER]))),
+    Metric("position_max_error_m", "m", "f64", "largest position error after the climb",
+           _after(lambda a, n: a[ACC_POS_MAX])),
+    Metric("altitude_rms_error_m", "m", "f64", "altitude error RMS after the climb",
+           _after(lambda a, n: math.sqrt(a[ACC_Z_SQ] / a[ACC_N_AFTER]))),
+    Metric("inner_s_max", "rad/s", "f64", "largest |diag[0:2]| (SMC: inner switching function) after the climb",
+           _after(lambda a, n: a[ACC_S_IN_MAX])),
+    Metric("outer_s_max", "m/s", "f64", "largest |diag[2:5]| (SMC: outer switching function) after the climb",
+           _after(lambda a, n: a[ACC_S_OUT_MAX])),
+    Metric("rotor_speed_mean_rpm", "rpm", "list_f64", "mean rotor speeds over the second half",
+           lambda a, n: [_fin(_ratio(a[ACC_ROTOR + i], a[ACC_N_HALF])) for i in range(n)]),
+    Metric("rotor_speed_max_rpm", "rpm", "list_f64", "largest rotor speeds over the run",
+           lambda a, n: [float(a[ACC_ROTOR + n + i]) for i in range(n)]),
+    Metric("yaw_rate_mean_dps", "deg/s", "f64", "mean yaw rate after the climb",
+           _after(lambda a, n: math.degrees(a[ACC_R_SUM] / a[ACC_N_AFTER]))),
+    Metric("yaw_rate_abs_max_dps", "deg/s", "f64", "largest |yaw rate| after the climb",
+           _after(lambda a, n: math.degrees(a[ACC_R_ABS_MAX]))),
+    Metric("roll_demand_abs_mean_deg", "deg", "f64", "mean |phi_d| after the climb",
+           _after(lambda a, n: math.degrees(a[ACC_PHID_SUM] / a[ACC_N_AFTER]))),
+    Metric("pitch_demand_abs_mean_deg", "deg", "f64", "mean |theta_d| after the climb",
+           _after(lambda a, n: math.degrees(a[ACC_THETAD_SUM] / a[ACC_N_AFTER]))),
+    Metric("tilt_rms_deg", "deg", "f64", "tilt RMS after the climb",
+           _after(lambda a, n: math.degrees(math.sqrt(a[ACC_TILT_SQ] / a[ACC_N_AFTER])))),
+    Metric("tilt_max_deg", "deg", "f64", "largest tilt after the climb", _after(lambda a, n: math.degrees(a[ACC_TILT_MAX]))),
+    Metric("wind_speed_max_mps", "m/s", "f64", "largest gust speed", lambda a, n: float(a[ACC_WIND_MAX])),
+    Metric("gust_rate_max_dps", "deg/s", "f64", "largest gust rate", lambda a, n: float(math.degrees(a[ACC_GUST_MAX]))),
+    Metric("saturated_fraction", "1", "f64", "fraction of steps with a rotor at a bound",
+           lambda a, n: float(_ratio(a[ACC_SAT_STEPS], a[ACC_STEPS])) if a[ACC_STEPS] > 0 else 0.0),
+    Metric("mode_full_s", "s", "f64", "time flown in full mode", None),
+    Metric("mode_no_yaw_s", "s", "f64", "time flown in no-yaw mode", None),
+    Metric("mode_roll_only_s", "s", "f64", "time flown in roll-only mode", None),
+    Metric("mode_none_s", "s", "f64", "time flown with no mode", None),
+    Metric("steps", "1", "i64", "steps flown", lambda a, n: int(a[ACC_STEPS])),
+)
+METRIC_NAMES = tuple(m.key for m in METRICS)
+
+
+def metrics_from_accumulators(acc: np.ndarray, n_rotors: int, dt: float) -> dict:
+    """Every numeric metric of :data:`METRICS` from the accumulator vector of a run."""
+    out = {}
+    for m in METRICS:
+        if m.key.startswith("mode_") and m.key.endswith("_s"):
+            i = MODE_NAMES.index(m.key[5:-2].replace("_", "-"))
+            out[m.key] = float(acc[ACC_MODE_STEPS + i] * dt)
+        else:
+            out[m.key] = m.value(acc, n_rotors)
+    return out
+
+
+def mode_at_end(acc: np.ndarray) -> str:
+    k = int(acc[ACC_MODE_LAST])
+    return MODE_NAMES[k] if k >= 0 else MODE_NAMES[0]

@@ -1,0 +1,155 @@
+"""Stage kinds selected by name, and the static dispatch that calls them from the loop.
+
+A kind is one module with ``Config, Params, State, build, init_state, reset, step`` (see
+:mod:`octoftc.sim.contracts`) plus one line here (:data:`CONTROLLERS`, :data:`FDI_KINDS`,
+:data:`ALLOCATORS`). The loop calls :func:`controller_step` and friends; which kernel runs is
+decided from the *type* of the Params record, at compile time:
+
+- compiled, a ``numba.extending.overload`` looks the Params class up and returns that
+  kind's kernel, so there is no run-time branch and every kernel stays in Numba's disk cache
+  (first-class functions and closure factories are not cached across processes: numba#2956);
+- with ``NUMBA_DISABLE_JIT=1`` the Python bodies below look the class up and call the same
+  functions.
+
+Measurements and the reasons for this choice: docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from numba.extending import overload
+
+from ..errors import ConfigError
+
+#: name -> module path, per stage. A new kind: one module, one line.
+CONTROLLERS = {
+    "smc": "octoftc.control.smc",
+}
+FDI_KINDS = {
+    "oracle": "octoftc.estimation.oracle",
+}
+ALLOCATORS = {
+    "joint": "octoftc.allocation.pinv:joint",
+    "blocks": "octoftc.allocation.pinv:blocks",
+}
+STAGES = {"controller": CONTROLLERS, "fdi": FDI_KINDS, "allocation": ALLOCATORS}
+
+_BY_PARAMS: dict[type, object] = {}  # Params class -> module (filled as kinds are loaded)
+
+
+def kind_module(stage: str, kind: str):
+    """The module of ``kind`` for ``stage`` ('controller', 'fdi' or 'allocation')."""
+    table = STAGES[stage]
+    if kind not in table:
+        raise ConfigError(f"field '{stage}.kind' = {kind!r}: unknown {stage} kind; known kinds: "
+                          f"{', '.join(sorted(table))}", field=f"{stage}.kind", value=kind)
+    path = table[kind].split(":")[0]
+    mod = importlib.import_module(path)
+    _BY_PARAMS[mod.Params] = mod
+    return mod
+
+
+def kind_config_class(stage: str, kind: str):
+    """The pydantic Config of a kind (modules with several kinds name theirs ``<Kind>Config``)."""
+    mod = kind_module(stage, kind)
+    spec = STAGES[stage][kind]
+    if ":" in spec:
+        return getattr(mod, spec.split(":")[1].title().replace("-", "") + "Config")
+    return mod.Config
+
+
+def parse_stage(stage: str, data) -> object:
+    """Validate one stage table (a dict with ``kind``, or a Config) into its kind's Config."""
+    from pydantic import BaseModel, ValidationError
+
+    from ..errors import format_pydantic_error
+
+    if isinstance(data, BaseModel):
+        data = data.model_dump()
+    if not isinstance(data, dict):
+        raise ConfigError(f"field '{stage}' = {data!r}: must be a table", field=stage, value=data)
+    default = {"controller": "smc", "fdi": "oracle", "allocation": "joint"}[stage]
+    kind = data.get("kind", default)
+    if not isinstance(kind, str):
+        raise ConfigError(f"field '{stage}.kind' = {kind!r}: must be a string; known kinds: "
+                          f"{', '.join(sorted(STAGES[stage]))}", field=f"{stage}.kind", value=kind)
+    cls = kind_config_class(stage, kind)
+    try:
+        return cls.model_validate({**data, "kind": kind})
+    except ValidationError as exc:
+        msg = format_pydantic_error(f"[{stage}] table (kind '{kind}')", exc).replace("field '", f"field '{stage}.")
+        errs = exc.errors()
+        field = f"{stage}." + ".".join(str(p) for p in errs[0]["loc"]) if errs else stage
+        raise ConfigError(msg, field=field, value=errs[0].get("input") if errs else None) from None
+
+
+def _module_of(params):
+    return _BY_PARAMS[type(params)]
+
+
+def _module_of_type(params_type):
+    return _BY_PARAMS[params_type.instance_class]
+
+
+# -- the stage calls (Python bodies run with the JIT disabled; overloads when compiled) --------
+
+def controller_reset(params, state):
+    return _module_of(params).reset(params, state)
+
+
+def controller_step(params, state, t, dt, meas, ref, report, out):
+    return _module_of(params).step(params, state, t, dt, meas, ref, report, out)
+
+
+def fdi_reset(params, state):
+    return _module_of(params).reset(params, state)
+
+
+def fdi_step(params, state, t, dt, meas, u_cmd, report):
+    return _module_of(params).step(params, state, t, dt, meas, u_cmd, report)
+
+
+def allocator_reset(params, state):
+    return _module_of(params).reset(params, state)
+
+
+def allocator_step(params, state, report, cout, u_max, u_out, clip_count):
+    return _module_of(params).step(params, state, report, cout, u_max, u_out, clip_count)
+
+
+@overload(controller_reset, inline='always')
+def _ol_controller_reset(params, state):
+    fn = _module_of_type(params).reset
+    return lambda params, state: fn(params, state)
+
+
+@overload(controller_step, inline='always')
+def _ol_controller_step(params, state, t, dt, meas, ref, report, out):
+    fn = _module_of_type(params).step
+    return lambda params, state, t, dt, meas, ref, report, out: fn(params, state, t, dt, meas, ref, report, out)
+
+
+@overload(fdi_reset, inline='always')
+def _ol_fdi_reset(params, state):
+    fn = _module_of_type(params).reset
+    return lambda params, state: fn(params, state)
+
+
+@overload(fdi_step, inline='always')
+def _ol_fdi_step(params, state, t, dt, meas, u_cmd, report):
+    fn = _module_of_type(params).step
+    return lambda params, state, t, dt, meas, u_cmd, report: fn(params, state, t, dt, meas, u_cmd, report)
+
+
+@overload(allocator_reset, inline='always')
+def _ol_allocator_reset(params, state):
+    fn = _module_of_type(params).reset
+    return lambda params, state: fn(params, state)
+
+
+@overload(allocator_step, inline='always')
+def _ol_allocator_step(params, state, report, cout, u_max, u_out, clip_count):
+    fn = _module_of_type(params).step
+    return lambda params, state, report, cout, u_max, u_out, clip_count: fn(params, state, report, cout, u_max,
+                                                                             u_out, clip_count)
