@@ -115,7 +115,9 @@ def test_fault_in_flight_and_delayed_fdi():
     sc = builtin_scenario("case3").with_(duration_s=20.0, **{"faults.onset_s": 12.0, "fdi.delay_s": 0.05})
     res = simulate(sc)
     assert res.completed, res.failure
-    assert [s["mode"] for s in res.segments] == ["full", "full"]
+    assert res.metrics["mode"] == "full" and res.metrics["mode_full_s"] == pytest.approx(20.0)
+    assert np.all(res.channel("fdi_version")[res.channel("t") < 12.05] == 1)  # the report changed once, 50 ms late
+    assert np.all(res.channel("fdi_version")[res.channel("t") >= 12.05] == 2)
     t = res.channel("t")
     r2 = res.channel("rotor2_speed")
     assert r2[t < 12.0].min() > 3000 and np.all(r2[t > 12.1] == 0.0)
@@ -159,9 +161,9 @@ def test_trim_aware_mode_gives_up_yaw_when_only_a_yaw_free_hover_exists():
     # {1, 2, 3, 5}: full rank, but spins (+, -, +, +) cannot zero the yaw moment at a level hover
     w = [1, 1, 1, 0, 1, 0, 0, 0]
     sc = builtin_scenario("case1").with_(duration_s=2.0, **{"faults.effectiveness": w})
-    assert simulate(sc).segments[0]["mode"] == "full"
-    trim = simulate(sc.with_(**{"controller.mode_select": "trim"}))
-    assert trim.segments[0]["mode"] == "no-yaw"
+    assert simulate(sc).metrics["mode"] == "full"
+    trim = simulate(sc.with_(**{"modes.select": "trim"}))
+    assert trim.metrics["mode"] == "no-yaw" and trim.metrics["mode_full_s"] == 0.0
     # a set whose full hover exists keeps yaw
-    assert simulate(builtin_scenario("case3").with_(duration_s=1.0, **{"controller.mode_select": "trim"})).segments[0][
+    assert simulate(builtin_scenario("case3").with_(duration_s=1.0, **{"modes.select": "trim"})).metrics[
         "mode"] == "full"

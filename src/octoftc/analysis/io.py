@@ -41,8 +41,13 @@ def write_run(res, out_dir: Path, plots: bool = True) -> dict:
     m = res.metrics
     (out_dir / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
     (out_dir / "scenario.toml").write_text(scenario_to_toml(res.scenario))
-    extra = {"segments": res.segments, "clip_count": res.clip_count.tolist(), "wind": res.extra.get("wind_spec"),
-             "design": {"inner": res.designs.inner.to_dict(), "outer": res.designs.outer.to_dict()}}
+    extra = {"report_final": res.report, "clip_count": res.clip_count.tolist(), "wind": res.extra.get("wind_spec"),
+             "compile_time_s": res.compile_time_s}
+    if res.scenario.controller.kind == "smc":
+        from ..control.smc import designs
+
+        d = designs(res.scenario.controller)
+        extra["design"] = {"inner": d.inner.to_dict(), "outer": d.outer.to_dict()}
     (out_dir / "details.json").write_text(json.dumps(extra, indent=2) + "\n")
     if res.log.shape[0] > 0:
         ds = to_dataset(res)

@@ -1,8 +1,5 @@
-"""Run metrics (the keys of metrics.json), from the kernel's accumulators.
-
-The compiled loop accumulates sums and maxima step by step (one source for runs and
-sweeps); this module turns them into the documented quantities and units.
-"""
+"""Statistics of a run's time series for the report (the metrics themselves are declared
+once in :mod:`octoftc.sim.records` and computed by ``SimResult.metrics``)."""
 
 from __future__ import annotations
 
@@ -10,52 +7,7 @@ import math
 
 import numpy as np
 
-from ..sim import loop as L
-
-METRIC_KEYS = ("scenario", "seed", "duration_s", "dt_s", "completed", "failure", "mode", "healthy_rotors",
-               "position_rms_error_m", "position_max_error_m", "altitude_rms_error_m", "inner_s_max", "outer_s_max",
-               "rotor_speed_mean_rpm", "rotor_speed_max_rpm", "yaw_rate_mean_dps", "yaw_rate_abs_max_dps",
-               "roll_demand_abs_mean_deg", "pitch_demand_abs_mean_deg", "tilt_rms_deg", "tilt_max_deg",
-               "wind_speed_max_mps", "gust_rate_max_dps", "saturated_fraction", "wall_time_s", "steps")
-
-
-def metrics_from_raw(raw: np.ndarray, n: int) -> dict:
-    """Numeric metrics from the accumulator vector ``raw`` of a run with ``n`` rotors."""
-    na = raw[L.MET_N_AFTER]
-    nh = raw[L.MET_N_HALF]
-    steps = raw[L.MET_STEPS]
-    f = lambda x: float(x) if math.isfinite(x) else None  # noqa: E731
-    safe = lambda s, c: s / c if c > 0 else math.nan  # noqa: E731
-    return {
-        "position_rms_error_m": f(math.sqrt(safe(raw[L.MET_POS_SQ], na))),
-        "position_max_error_m": f(raw[L.MET_POS_MAX]) if na > 0 else None,
-        "altitude_rms_error_m": f(math.sqrt(safe(raw[L.MET_Z_SQ], na))),
-        "inner_s_max": f(raw[L.MET_S_IN_MAX]) if na > 0 else None,
-        "outer_s_max": f(raw[L.MET_S_OUT_MAX]) if na > 0 else None,
-        "rotor_speed_mean_rpm": [f(safe(raw[L.MET_ROTOR + i], nh)) for i in range(n)],
-        "rotor_speed_max_rpm": [float(raw[L.MET_ROTOR + n + i]) for i in range(n)],
-        "yaw_rate_mean_dps": f(math.degrees(safe(raw[L.MET_R_SUM], na))),
-        "yaw_rate_abs_max_dps": f(math.degrees(raw[L.MET_R_ABS_MAX])) if na > 0 else None,
-        "roll_demand_abs_mean_deg": f(math.degrees(safe(raw[L.MET_PHID_SUM], na))),
-        "pitch_demand_abs_mean_deg": f(math.degrees(safe(raw[L.MET_THETAD_SUM], na))),
-        "tilt_rms_deg": f(math.degrees(math.sqrt(safe(raw[L.MET_TILT_SQ], na)))),
-        "tilt_max_deg": f(math.degrees(raw[L.MET_TILT_MAX])) if na > 0 else None,
-        "wind_speed_max_mps": float(raw[L.MET_WIND_MAX]),
-        "gust_rate_max_dps": float(math.degrees(raw[L.MET_GUST_MAX])),
-        "saturated_fraction": float(safe(raw[L.MET_SAT_STEPS], steps)) if steps > 0 else 0.0,
-        "steps": int(steps),
-    }
-
-
-def metrics_from_result(res) -> dict:
-    """metrics.json content of a :class:`~octoftc.sim.engine.SimResult` (exactly METRIC_KEYS)."""
-    sc = res.scenario
-    num = metrics_from_raw(res.raw_metrics, res.vehicle.n_rotors)
-    last = res.segments[-1]
-    out = {"scenario": sc.name, "seed": sc.seed, "duration_s": sc.duration_s, "dt_s": sc.dt_s,
-           "completed": bool(res.completed), "failure": res.failure, "mode": last["mode"],
-           "healthy_rotors": last["healthy_rotors"], **num, "wall_time_s": float(res.wall_time_s)}
-    return {k: out[k] for k in METRIC_KEYS}
+from ..sim.engine import METRIC_KEYS  # noqa: F401  (the keys of metrics.json, declared in sim/records.py)
 
 
 def log_stats(res) -> dict:

@@ -179,7 +179,7 @@ def _errata_rows(metrics: dict) -> list[str]:
         ("D5", "clip to [0, Omega_max^2], counted; redistribution at 0; no lag", "`control.allocation.allocate`",
          f"`redistribute = false`: `case4-clip` stops at {m['case4-clip']['failure']['time_s']:.2f} s"),
         ("D6", "C4 climb 10 s, rose on a C4-ramped time, 65 s", "`scenarios.trajectory.reference`", "`[trajectory]`"),
-        ("D7", "true and reported effectiveness as two schedules", "`sim.engine.fault_schedules`", "`[faults]`, `[fdi]`"),
+        ("D7", "true and reported effectiveness as two schedules", "`sim.engine.fault_params`, `estimation.oracle`", "`[faults]`, `[fdi]`"),
         ("D8", "mode from the rank; pitch (orthogonal) integrator frozen", "`control_mode`, `inner_integrator_rate`", "none"),
         ("D9", "two rotors: control about the pair's axis", "`moment_axis`, `inner_law(single_axis)`",
          f"`two_rotor_axis = \"roll\"` (paper option); the wobble appears at J_r = 0: `case5-paper-jr0` tilt RMS "

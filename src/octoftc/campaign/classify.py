@@ -27,7 +27,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..control.allocation import MODE_FULL, MODE_NONE, MODES, control_mode
+from ..allocation.modes import MODE_FULL, MODE_NONE, MODES, control_mode
 from ..plant.geometry import effectiveness_matrix, hover_trim
 from ..plant.vehicle import load_vehicle
 

@@ -11,6 +11,8 @@ import math
 import os
 from functools import lru_cache
 
+from ..sim.records import METRIC_NAMES
+
 #: Columns that depend on the machine's load, not on the run (excluded from equivalence).
 TIMING_COLUMNS = ("wall_time_s", "worker")
 
@@ -48,7 +50,8 @@ def result_row(spec, run, res, cls) -> dict:
         "run_index": run.index, "run_id": run.run_id, "set": run.label, "mask": run.mask,
         "n_healthy": run.mask.count("1"), "effectiveness_level": run.level, "effectiveness": list(run.w),
         "onset_s": run.onset_s, "seed_index": run.seed_index, "seed": run.seed, "scenario": spec.scenario,
-        "duration_s": sc.duration_s, "dt_s": sc.dt_s, "fdi_delay_s": sc.fdi.delay_s, "wind": sc.wind.enabled,
+        "duration_s": sc.duration_s, "dt_s": sc.dt_s, "fdi_delay_s": getattr(sc.fdi, "delay_s", 0.0),
+        "controller": sc.controller.kind, "fdi": sc.fdi.kind, "allocation": sc.allocation.kind, "wind": sc.wind.enabled,
         "noise": sc.noise.enabled,
         "mode_predicted": cls.mode, "hover_feasible": cls.hover_feasible, "hover_full": cls.hover_full,
         "hover_level": cls.hover_level, "predicted": cls.predicted, "classification_reason": cls.reason,
@@ -59,10 +62,7 @@ def result_row(spec, run, res, cls) -> dict:
         "failure_state": fail.get("state"),
         "mode": m["mode"], "healthy_rotors": list(m["healthy_rotors"]),
     }
-    for k in ("position_rms_error_m", "position_max_error_m", "altitude_rms_error_m", "inner_s_max", "outer_s_max",
-              "rotor_speed_mean_rpm", "rotor_speed_max_rpm", "yaw_rate_mean_dps", "yaw_rate_abs_max_dps",
-              "roll_demand_abs_mean_deg", "pitch_demand_abs_mean_deg", "tilt_rms_deg", "tilt_max_deg",
-              "wind_speed_max_mps", "gust_rate_max_dps", "saturated_fraction", "steps"):
+    for k in METRIC_NAMES:
         row[k] = m[k]
     # the largest tilt seen: after the climb (the metric), or at the failure if it was the tilt
     tilt = m["tilt_max_deg"]

@@ -27,24 +27,25 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import ConfigError
+from ..sim.records import METRICS
 
 f64, i64, s, b = pa.float64(), pa.int64(), pa.string(), pa.bool_()
 
-#: The schema of a result row (parameters, classification, metrics, timing).
+_ARROW = {"f64": f64, "i64": i64, "list_f64": pa.list_(f64)}
+
+#: The schema of a result row: the run's parameters and classification, then the metrics
+#: as declared in :data:`octoftc.sim.records.METRICS`, then timing.
 SCHEMA = pa.schema([
     ("run_index", i64), ("run_id", s), ("set", s), ("mask", s), ("n_healthy", i64), ("effectiveness_level", f64),
     ("effectiveness", pa.list_(f64)), ("onset_s", f64), ("seed_index", i64), ("seed", i64), ("scenario", s),
-    ("duration_s", f64), ("dt_s", f64), ("fdi_delay_s", f64), ("wind", b), ("noise", b),
+    ("duration_s", f64), ("dt_s", f64), ("fdi_delay_s", f64), ("controller", s), ("fdi", s), ("allocation", s),
+    ("wind", b), ("noise", b),
     ("mode_predicted", s), ("hover_feasible", b), ("hover_full", b), ("hover_level", b), ("predicted", s),
     ("classification_reason", s), ("trim_max_rpm", f64), ("trim_residual", f64),
     ("completed", b), ("outcome", s), ("failure_time_s", f64), ("failure_reason", s), ("failure_value", f64),
     ("failure_unit", s), ("failure_state", s), ("mode", s), ("healthy_rotors", pa.list_(i64)),
-    ("position_rms_error_m", f64), ("position_max_error_m", f64), ("altitude_rms_error_m", f64),
-    ("inner_s_max", f64), ("outer_s_max", f64), ("rotor_speed_mean_rpm", pa.list_(f64)),
-    ("rotor_speed_max_rpm", pa.list_(f64)), ("yaw_rate_mean_dps", f64), ("yaw_rate_abs_max_dps", f64),
-    ("roll_demand_abs_mean_deg", f64), ("pitch_demand_abs_mean_deg", f64), ("tilt_rms_deg", f64),
-    ("tilt_max_deg", f64), ("wind_speed_max_mps", f64), ("gust_rate_max_dps", f64), ("saturated_fraction", f64),
-    ("steps", i64), ("tilt_largest_deg", f64), ("wall_time_s", f64), ("worker", i64),
+    *[(m.key, _ARROW[m.arrow]) for m in METRICS],
+    ("tilt_largest_deg", f64), ("wall_time_s", f64), ("worker", i64),
 ])
 
 DATASET = "results.parquet"

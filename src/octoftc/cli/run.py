@@ -103,10 +103,14 @@ def design(scenario: str = typer.Argument("case1", help="scenario whose controll
            as_json: bool = typer.Option(False, "--json", help="print JSON")) -> None:
     """Print M, P2, Phi and the eigenvalues of A11_hat for the inner and outer loops (Table 3)."""
     from ..scenarios.builtin import resolve_scenario
-    from ..sim.engine import designs_for
+    from ..control.smc import designs
 
     try:
-        d = designs_for(resolve_scenario(scenario))
+        sc = resolve_scenario(scenario)
+        if sc.controller.kind != "smc":
+            raise ConfigError(f"scenario '{sc.name}' has controller.kind = {sc.controller.kind!r}; `octoftc design` "
+                              "designs the sliding-mode controller (kind 'smc')", field="controller.kind")
+        d = designs(sc.controller)
     except ConfigError as exc:
         fail_invalid(exc)
     data = {"inner": d.inner.to_dict(), "outer": d.outer.to_dict()}

@@ -6,14 +6,35 @@ import numpy as np
 import pytest
 
 import octoftc
-from octoftc.control.allocation import (MODE_FULL, MODE_NO_YAW, MODE_ROLL_ONLY, MODES, AllocationOptions,
-                                        allocate, allocation_matrix, control_mode, moment_axis,
-                                        redistribution_matrices, weighted_pinv)
+from octoftc.allocation import pinv
+from octoftc.allocation.matrices import allocation_matrix, weighted_pinv
+from octoftc.allocation.modes import MODE_FULL, MODE_NO_YAW, MODE_ROLL_ONLY, MODES, control_mode, moment_axis
+from octoftc.sim.contracts import new_controller_output, new_report
 
 VEH = octoftc.load_vehicle("storm8")
 B = octoftc.effectiveness_matrix(VEH)
 Ixx, Iyy, Izz = VEH.inertia_kgm2
 C1, C2 = (Iyy - Izz) / Ixx, (Izz - Ixx) / Iyy
+
+
+def allocate(w, mode, d, u_max, redistribute=True, axis=(1.0, 0.0), kind="joint", weighting="exact"):
+    """Run the allocator stage once on the virtual demand d; returns (u, clips, n_at_bound, state)."""
+    cfg = pinv.JointConfig(redistribute=redistribute) if kind == "joint" else \
+        pinv.BlocksConfig(weighting=weighting, redistribute=redistribute)
+    p = pinv.build(cfg, VEH, 0.001, B)
+    st = pinv.init_state(p)
+    rep = new_report(8)
+    rep.w[:] = w
+    rep.mode[0] = mode
+    rep.axis[:] = axis
+    rep.version[0] = 1
+    out = new_controller_output()
+    out.wrench[:] = wrench_demand(d)
+    out.zeta[:] = d[4:6]
+    u = np.zeros(8)
+    clips = np.zeros(8, dtype=np.int64)
+    n = pinv.step(p, st, rep, out, u_max, u, clips)
+    return u, clips, n, st
 
 
 def wrench_demand(d):
@@ -96,17 +117,14 @@ def test_mode_counts_over_all_subsets():
 
 def test_redistribution_keeps_thrust_when_rotor7_would_go_negative():
     w = np.array([0, 0, 0, 1, 0, 0, 1, 1.0])
-    opts = AllocationOptions()
-    A, e = allocation_matrix(B, w, MODE_NO_YAW, VEH.inertia_kgm2, opts)
-    Am = redistribution_matrices(B, w, MODE_NO_YAW, VEH.inertia_kgm2, opts, e)
+    A, e = allocation_matrix(B, w, MODE_NO_YAW, VEH.inertia_kgm2)
     # a demand whose exact solution needs a negative speed on rotor 7
     d = np.array([-VEH.weight_N, 0, 0.0, 0.0, 0.0, 0.0])
     d[2:4] = -0.5 * (B[1:3, 6] / np.array([Ixx, Iyy])) / np.linalg.norm(B[1:3, 6])
     assert (A @ d)[6] < 0
-    u = np.zeros(8)
-    clips = np.zeros(8, dtype=np.int64)
-    n = allocate(A, Am, True, w, d, np.inf, u, clips)
+    u, clips, n, st = allocate(w, MODE_NO_YAW, d, np.inf)
     assert n == 1 and clips[6] == 1 and u[6] == 0.0
+    assert st.have_minus[6] == 1 and st.have_minus.sum() == 1  # computed on demand, for rotor 7 only
     wr = (B * w) @ u
     assert wr[0] == pytest.approx(-VEH.weight_N, rel=1e-12)  # thrust kept exactly
     # the angular acceleration along the 4-8 axis is met (least squares in the
@@ -115,27 +133,44 @@ def test_redistribution_keeps_thrust_when_rotor7_would_go_negative():
     ax = (B[1:3, 3] / I2) / np.linalg.norm(B[1:3, 3] / I2)
     assert ax @ (wr[1:3] / I2) == pytest.approx(ax @ (d[2:4] - d[4:6]), rel=1e-9, abs=1e-12)
     # plain clipping (no redistribution) loses thrust
-    u2 = np.zeros(8)
-    allocate(A, Am, False, w, d, np.inf, u2, np.zeros(8, dtype=np.int64))
+    u2, _, _, _ = allocate(w, MODE_NO_YAW, d, np.inf, redistribute=False)
     assert abs(((B * w) @ u2)[0] + VEH.weight_N) > 1e-3
 
 
 def test_upper_limit_is_clipped_and_counted():
-    w = np.ones(8)
-    A, e = allocation_matrix(B, w, MODE_FULL, VEH.inertia_kgm2)
-    Am = redistribution_matrices(B, w, MODE_FULL, VEH.inertia_kgm2, AllocationOptions(), e)
     d = np.array([-3 * VEH.weight_N, 0, 0, 0, 0, 0])
-    u = np.zeros(8)
-    clips = np.zeros(8, dtype=np.int64)
     umax = 5000.0 ** 2
-    assert allocate(A, Am, True, w, d, umax, u, clips) == 8
+    u, clips, n, _ = allocate(np.ones(8), MODE_FULL, d, umax)
+    assert n == 8
     assert np.all(u == umax) and np.all(clips == 1)
+
+
+def test_allocator_stage_equals_the_matrix_and_recomputes_only_on_a_new_version():
+    rng = np.random.default_rng(5)
+    w = np.array([1, 0, 0.7, 0.5, 1, 0.3, 0, 1.0])
+    p = pinv.build(pinv.JointConfig(), VEH, 0.001, B)
+    st = pinv.init_state(p)
+    rep = new_report(8)
+    rep.w[:] = w
+    rep.version[0] = 3
+    out = new_controller_output()
+    A, _ = allocation_matrix(B, w, MODE_FULL, VEH.inertia_kgm2)
+    for _ in range(20):
+        d = np.array([-VEH.weight_N, rng.normal(0, 0.01), rng.normal(0, 0.5), rng.normal(0, 0.5), 0.0, 0.0])
+        out.wrench[:] = wrench_demand(d)
+        u = np.zeros(8)
+        pinv.step(p, st, rep, out, np.inf, u, np.zeros(8, dtype=np.int64))
+        np.testing.assert_allclose(u, np.clip(A @ d, 0, None), rtol=1e-9, atol=1e-6)
+        np.testing.assert_allclose((B * w) @ u, wrench_demand(d), rtol=1e-8, atol=1e-9)  # B W u = demand
+    assert st.n_updates[0] == 1
+    rep.version[0] += 1
+    pinv.step(p, st, rep, out, np.inf, np.zeros(8), np.zeros(8, dtype=np.int64))
+    assert st.n_updates[0] == 2
 
 
 def test_paper_blocks_lose_thrust_with_printed_weighting():
     w = np.array([1, 0, 0.7, 0.5, 1, 0.3, 0, 1.0])  # Case 2
-    A, _ = allocation_matrix(B, w, MODE_FULL, VEH.inertia_kgm2,
-                             AllocationOptions(joint=False, exact_weighting=False, pair_axis=False))
+    A, _ = allocation_matrix(B, w, MODE_FULL, VEH.inertia_kgm2, joint=False, exact_weighting=False, pair_axis=False)
     d = np.array([-VEH.weight_N, 0, 0, 0, 0, 0])
     Fz = ((B * w) @ (A @ d))[0]
     assert Fz / -VEH.weight_N == pytest.approx(np.sum(w**2) / np.sum(w), rel=1e-9)  # 0.85: the E6 deficit
