@@ -5,7 +5,7 @@ import pytest
 
 from octoftc.errors import ConfigError
 from octoftc.scenarios.builtin import TABLE4, builtin_names, builtin_scenario
-from octoftc.scenarios.schema import load_scenario, parse_scenario, scenario_to_toml
+from octoftc.scenarios.schema import load_scenario, parse_scenario, resolved_scenario, scenario_to_toml
 from octoftc.scenarios.trajectory import TrajParams, reference, smoothstep9
 
 
@@ -48,7 +48,9 @@ def test_toml_roundtrip_is_exact(tmp_path):
     sc = builtin_scenario("case2-paper").with_(seed=7, **{"faults.onset_s": 3.0, "fdi.delay_s": 0.1})
     p = tmp_path / "s.toml"
     p.write_text(scenario_to_toml(sc))
-    assert load_scenario(p) == sc
+    back = load_scenario(p)
+    assert back == resolved_scenario(sc)  # the vehicle comes back embedded, field for field
+    assert back.vehicle.name == "storm8" and scenario_to_toml(back) == scenario_to_toml(sc)
 
 
 def test_unknown_key_in_file(tmp_path):

@@ -1,6 +1,9 @@
 """The ``octoftc`` command line (Typer). Sub-commands live one per module in this package.
 
-Exit codes: 0 success; 2 invalid input (the message names the field); 3 a run diverged.
+Exit codes (docs/cli.md lists what is left on disk for each): 0 success; 2 invalid input
+(the message names the field or option; nothing is written); 3 a run diverged (its results
+are written); 4 an output could not be written (the message names the path; nothing
+half-written is left); 130 interrupted (a sweep keeps its finished chunks).
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ import sys
 
 import typer
 
-from ..errors import ConfigError
+from ..errors import ConfigError, OutputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Fault-tolerant sliding-mode flight control of multirotor UAVs (octoftc).")
@@ -23,11 +26,18 @@ def _root() -> None:
 
 EXIT_INVALID = 2
 EXIT_DIVERGED = 3
+EXIT_OUTPUT = 4
+EXIT_INTERRUPTED = 130
 
 
 def fail_invalid(exc: Exception) -> None:
     typer.echo(f"error: {exc}", err=True)
     raise typer.Exit(EXIT_INVALID)
+
+
+def fail_output(exc: Exception) -> None:
+    typer.echo(f"error: {exc}", err=True)
+    raise typer.Exit(EXIT_OUTPUT)
 
 
 def _register() -> None:
@@ -41,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         typer.echo(f"error: {exc}", err=True)
         return EXIT_INVALID
+    except OutputError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        return EXIT_OUTPUT
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0

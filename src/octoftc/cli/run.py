@@ -23,6 +23,38 @@ def cases() -> None:
         typer.echo(f"{name:15s} W = {sc.faults.effectiveness}  {sc.description}")
 
 
+def check_design(sc) -> None:
+    """Design the scenario's two loops now (cached for the flight); a design that has no
+    solution for the given gains is a ConfigError naming the controller fields."""
+    import numpy as _np
+
+    from ..sim.engine import designs_for
+
+    try:
+        designs_for(sc)
+    except (_np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        c = sc.controller
+        raise ConfigError(f"invalid scenario '{sc.name}': the controller design has no solution for these gains "
+                          f"(controller.inner.Q = {list(c.inner.Q)}, controller.outer.Q = {list(c.outer.Q)}, "
+                          f"Phi = {c.inner.Phi:g} / {c.outer.Phi:g}): {exc}", field="controller",
+                          value=None) from None
+
+
+def check_budget(sc) -> None:
+    """Refuse before flying a run whose preallocated log would not fit (sim/budget.py)."""
+    from ..plant.vehicle import load_vehicle
+    from ..sim.budget import check_log_budget
+    from ..sim.engine import log_channels
+
+    check_log_budget(sc, len(log_channels(load_vehicle(sc.vehicle).n_rotors)))
+
+
+def _fmt(v, spec: str) -> str:
+    return "n/a" if v is None else format(v, spec)
+
+
 @app.command()
 def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc cases`) or a scenario .toml"),
         out: Path = typer.Option(None, "--out", help="output folder (default out/<scenario>)"),
@@ -30,11 +62,16 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
         duration: Optional[float] = typer.Option(None, "--duration", help="duration [s]"),
         no_wind: bool = typer.Option(False, "--no-wind", help="still air"),
         no_noise: bool = typer.Option(False, "--no-noise", help="noise-free sensors"),
-        no_plots: bool = typer.Option(False, "--no-plots", help="skip figures")) -> None:
+        no_plots: bool = typer.Option(False, "--no-plots", help="skip figures"),
+        overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing --out folder whole")) -> None:
     """Fly one scenario; write metrics.json, timeseries.nc, scenario.toml and figures/ to --out.
 
-    Exit code 2 on invalid input, 3 if the run diverged (metrics.json says when and why)."""
-    from ..analysis.io import write_run
+    The folder is written atomically (a temporary folder beside it, renamed when complete);
+    an existing non-empty --out is refused unless --overwrite. Exit code 2 on invalid input
+    (nothing written), 3 if the run diverged (metrics.json says when and why), 4 if the
+    results could not be written (nothing half-written is left)."""
+    from ..analysis.io import check_out_dir, write_run
+    from ..errors import OutputError
     from ..scenarios.builtin import resolve_scenario
     from ..sim.engine import simulate
 
@@ -51,28 +88,35 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
             changes["noise.enabled"] = False
         if changes:
             sc = sc.with_(**changes)
+        out = Path(out) if out is not None else Path("out") / sc.name
+        check_out_dir(out, overwrite=overwrite)
+        check_budget(sc)
+        check_design(sc)
     except ConfigError as exc:
         fail_invalid(exc)
-    out = Path(out) if out is not None else Path("out") / sc.name
-    if out.exists() and not out.is_dir():
-        fail_invalid(ConfigError(f"--out '{out}' is a file: give a folder (it is created if missing)", field="--out"))
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        fail_invalid(ConfigError(f"--out '{out}' cannot be created: {exc.strerror}", field="--out"))
     typer.echo(f"flying {sc.name} for {sc.duration_s:g} s at dt = {sc.dt_s:g} s (seed {sc.seed}) ...")
     res = simulate(sc)
-    m = write_run(res, out, plots=not no_plots)
+    try:
+        m = write_run(res, out, plots=not no_plots, overwrite=overwrite)
+    except ConfigError as exc:  # the folder appeared while flying
+        fail_invalid(exc)
+    except OutputError as exc:
+        from . import fail_output
+
+        fail_output(exc)
     typer.echo(f"  {'completed' if res.completed else 'DIVERGED'} in {res.wall_time_s:.3f} s "
                f"({res.steps / max(res.wall_time_s, 1e-9) * sc.dt_s:.0f}x real time); mode {m['mode']}")
     if res.completed and m["position_rms_error_m"] is None:
         typer.echo(f"  the run ends before the climb does (t < {res.scenario.after_s or res.scenario.trajectory.climb_s:g} s): "
                    "no after-climb metrics")
     elif res.completed:
-        typer.echo(f"  position RMS {m['position_rms_error_m']:.4f} m, tilt RMS {m['tilt_rms_deg']:.2f} deg, "
-                   f"inner s max {m['inner_s_max']:.3g}, outer s max {m['outer_s_max']:.3g}")
+        typer.echo(f"  position RMS {_fmt(m['position_rms_error_m'], '.4f')} m, tilt RMS "
+                   f"{_fmt(m['tilt_rms_deg'], '.2f')} deg, inner s max {_fmt(m['inner_s_max'], '.3g')}, "
+                   f"outer s max {_fmt(m['outer_s_max'], '.3g')}")
     else:
         typer.echo(f"  stopped at t = {res.failure['time_s']:.3f} s: {res.failure['reason']}", err=True)
+    if m.get("non_finite"):
+        typer.echo(f"  non-finite metrics written as null: {', '.join(m['non_finite'])}", err=True)
     typer.echo(f"  wrote {out}/")
     if not res.completed:
         raise typer.Exit(EXIT_DIVERGED)

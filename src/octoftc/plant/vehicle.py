@@ -16,15 +16,18 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from pydantic import ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic import ConfigDict, Field, Strict, ValidationError, ValidationInfo, field_validator
 from pydantic.dataclasses import dataclass
 
-from ..errors import ConfigError, config_error_from_pydantic
+from ..errors import ConfigError, config_error_from_pydantic, decode_text, read_text_file
 
 _CFG = ConfigDict(extra="forbid", strict=False)
 
-PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+# Strict: a boolean or a string is not a number, a float is not an integer; floats finite.
+PositiveFloat = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+StrictInt = Annotated[int, Strict()]
 
 #: 1 rpm in rad/s.
 RPM_TO_RADPS = 2.0 * math.pi / 60.0
@@ -67,21 +70,21 @@ class Vehicle:
         Gravitational acceleration g [m/s^2] (Sec. 3.2.3: 9.807).
     """
 
-    name: str
+    name: Annotated[str, Strict(), Field(min_length=1, max_length=100)]
     mass_kg: PositiveFloat
     inertia_kgm2: tuple[PositiveFloat, PositiveFloat, PositiveFloat]
     rotor_inertia_kgm2: NonNegFloat
     thrust_coeff_N_per_rpm2: PositiveFloat
     torque_coeff_Nm_per_rpm2: NonNegFloat
     arm_m: PositiveFloat
-    azimuth_deg: tuple[float, ...]
-    spin: tuple[int, ...]
+    azimuth_deg: tuple[FiniteFloat, ...]
+    spin: tuple[StrictInt, ...]
     rotor_speed_max_rpm: PositiveFloat | None = None
     motor_time_constant_s: NonNegFloat = 0.0
     drag_translational_Nspm: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     drag_rotational_Nmsprad: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     gravity_mps2: PositiveFloat = 9.807
-    description: str = ""
+    description: Annotated[str, Strict()] = ""
 
     @field_validator("azimuth_deg")
     @classmethod
@@ -139,6 +142,9 @@ class Vehicle:
 
 def make_vehicle(data: dict, source: str = "vehicle") -> Vehicle:
     """Validate a mapping and return a :class:`Vehicle` (ConfigError on bad input)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"invalid {source}: expected a table of vehicle fields, got {type(data).__name__} "
+                          f"{data!r:.60}", field="vehicle", value=data)
     try:
         return Vehicle(**data)
     except ValidationError as exc:
@@ -170,13 +176,19 @@ def _expand(data: dict) -> dict:
                 raise ConfigError(f"field 'ring.{key}' is missing (required: count, first_azimuth_deg, step_deg)",
                                   field=f"ring.{key}")
             val = ring.get(key, default)
-            try:
-                return conv(val)
-            except (TypeError, ValueError):
-                raise ConfigError(f"field 'ring.{key}' = {val!r}: must be a number", field=f"ring.{key}",
-                                  value=val) from None
+            if conv is int:  # a count or a sign: an integer, not 8.7, not true
+                if isinstance(val, bool) or not isinstance(val, int):
+                    raise ConfigError(f"field 'ring.{key}' = {val!r}: must be an integer", field=f"ring.{key}",
+                                      value=val)
+                return val
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+                raise ConfigError(f"field 'ring.{key}' = {val!r}: must be a finite number", field=f"ring.{key}",
+                                  value=val)
+            return float(val)
 
         n = num("count", int)
+        if not 1 <= n <= 16:
+            raise ConfigError(f"field 'ring.count' = {n!r}: must be from 1 to 16 rotors", field="ring.count", value=n)
         a0 = num("first_azimuth_deg", float)
         step = num("step_deg", float)
         s0 = num("first_spin", int, 1)
@@ -185,11 +197,23 @@ def _expand(data: dict) -> dict:
     return data
 
 
-def load_vehicle(name_or_path: str | Path) -> Vehicle:
+def load_vehicle(name_or_path: "str | Path | Vehicle | dict") -> Vehicle:
     """Load a vehicle preset by name or a TOML file (cached; a file is re-read when it changes).
 
-    See :func:`_load_vehicle` for the rules.
+    A :class:`Vehicle` is returned as is, a mapping is validated (the contents of a vehicle
+    file, as embedded in a written ``scenario.toml``). See :func:`_load_vehicle` for the rules.
     """
+    if isinstance(name_or_path, Vehicle):
+        return name_or_path
+    if isinstance(name_or_path, dict):
+        return make_vehicle(_expand(name_or_path), source="vehicle table")
+    if not isinstance(name_or_path, (str, Path)):
+        raise ConfigError(f"vehicle = {name_or_path!r:.60}: give a preset name ({', '.join(vehicle_presets())}), "
+                          "the path of a vehicle .toml file, a mapping of its fields or a Vehicle",
+                          field="vehicle", value=name_or_path)
+    if not str(name_or_path) or "\0" in str(name_or_path):
+        raise ConfigError(f"vehicle = {str(name_or_path)!r}: give a preset name or the path of a .toml file",
+                          field="vehicle", value=str(name_or_path))
     p = Path(str(name_or_path))
     try:
         stamp = p.stat().st_mtime_ns if p.is_file() else None
@@ -212,10 +236,12 @@ def _load_vehicle(name_or_path: str | Path) -> Vehicle:
         Unknown preset, unreadable file or an invalid value (the message names the field).
     """
     p = Path(str(name_or_path))
-    if p.suffix == ".toml" or p.exists():
-        if not p.is_file():
-            raise ConfigError(f"vehicle file '{p}' does not exist", field="vehicle", value=str(p))
-        text = p.read_text()
+    try:
+        exists = p.exists()
+    except OSError:  # e.g. a name longer than the file system allows
+        exists = False
+    if p.suffix == ".toml" or exists or "/" in str(name_or_path):
+        text = read_text_file(p, "vehicle file", field="vehicle")
         source = f"vehicle file '{p}'"
     else:
         names = vehicle_presets()
@@ -226,10 +252,25 @@ def _load_vehicle(name_or_path: str | Path) -> Vehicle:
                 field="vehicle",
                 value=str(name_or_path),
             )
-        text = (resources.files("octoftc") / "presets" / "vehicles" / f"{name_or_path}.toml").read_text()
+        raw = (resources.files("octoftc") / "presets" / "vehicles" / f"{name_or_path}.toml").read_bytes()
+        text = decode_text(raw, f"vehicle preset '{name_or_path}'", field="vehicle")
         source = f"vehicle preset '{name_or_path}'"
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+        raise ConfigError(f"{source}: not valid TOML: {exc}", field="vehicle", value=str(name_or_path)) from None
     return make_vehicle(_expand(data), source=source)
+
+
+def as_vehicle(vehicle, argument: str = "vehicle") -> Vehicle:
+    """``vehicle`` as a :class:`Vehicle`: a Vehicle is returned as is; a preset name, a path
+    or a mapping is loaded (:func:`load_vehicle`); anything else raises ConfigError.
+
+    For functions of the public API that take a Vehicle, so that ``f("storm8")`` works (or
+    fails with a ConfigError naming ``argument``) instead of an AttributeError."""
+    if isinstance(vehicle, Vehicle):
+        return vehicle
+    try:
+        return load_vehicle(vehicle)
+    except ConfigError as exc:
+        raise ConfigError(f"argument '{argument}': {exc}", field=argument, value=vehicle) from None
