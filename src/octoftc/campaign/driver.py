@@ -10,7 +10,7 @@ from pathlib import Path
 
 from .executors import make_chunks, make_executor
 from .spec import SweepSpec
-from .store import ResultStore, _atomic_write_bytes
+from .store import ResultStore, _atomic_write_bytes, _failpoint
 
 
 @dataclass
@@ -73,6 +73,14 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
     """
     out = Path(out)
     store = ResultStore(out)
+    store.lock()  # a second sweep into `out` fails here (exit 2), naming this process
+    try:
+        return _run_locked(spec, out, store, resume, progress, chunk_size, executor, scheduler, workers)
+    finally:
+        store.unlock()
+
+
+def _run_locked(spec, out, store, resume, progress, chunk_size, executor, scheduler, workers) -> SweepReport:
     done = store.prepare(spec, resume)
     todo = [r.index for r in spec.runs if r.index not in done]
     ex = executor if executor is not None else make_executor(scheduler, workers)
@@ -90,15 +98,24 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
             if progress:  # the workers are up: flying starts now
                 progress(n_done, spec.n_runs, 0)
             chunks = make_chunks(todo, ex.workers, chunk_size)
-            for _, rows in ex.map_chunks(spec_json, chunks):
+            for k, (_, rows) in enumerate(ex.map_chunks(spec_json, chunks)):
                 store.write_part(rows)
+                _failpoint(f"chunk-{k + 1}")  # fault injection (tests): after the (k+1)-th stored chunk
                 n_done += len(rows)
                 steps += sum(int(r["steps"]) for r in rows)
                 if progress:
                     progress(n_done, spec.n_runs, steps)
             t_fly = time.perf_counter() - t1
     wall = time.perf_counter() - t0
-    store.compact()
+    try:
+        store.compact()
+    except OSError as exc:
+        from ..errors import OutputError
+
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"cannot merge the results in '{store.dir}': {exc.strerror or exc}",
+                          path=store.dir) from None
     from .store import load_results
 
     df = load_results(out)

@@ -14,9 +14,13 @@ number of workers or on the order in which chunks finish.
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing as mp
 import os
+import signal
 import sys
+import threading
+import time
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -67,11 +71,44 @@ def _single_thread_env():
 
 
 _BARRIER = None
+_PR_SET_PDEATHSIG = 1
 
 
-def _init_worker(barrier=None) -> None:
+def exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> str:
+    """Make this (worker) process end when its parent ``parent_pid`` dies, even by SIGKILL.
+
+    On Linux the kernel delivers SIGKILL to this process when its parent exits
+    (``prctl(PR_SET_PDEATHSIG)``), which works even while the worker runs compiled code that
+    holds the GIL. A daemon thread polling ``os.getppid()`` every ``poll_s`` seconds backs it
+    up (and is the mechanism elsewhere). Returns the mechanism(s) in force.
+    """
+    how = []
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0:
+                how.append("pdeathsig")
+        except (OSError, AttributeError):  # pragma: no cover
+            pass
+    if os.getppid() != parent_pid:  # the parent died before we asked
+        os._exit(1)
+
+    def watch():
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            time.sleep(poll_s)
+
+    threading.Thread(target=watch, name="octoftc-parent-watchdog", daemon=True).start()
+    how.append("watchdog")
+    return "+".join(how)
+
+
+def _init_worker(barrier=None, parent_pid: int | None = None) -> None:
     global _BARRIER
     _BARRIER = barrier
+    if parent_pid is not None:
+        exit_with_parent(parent_pid)
     warm_up()
 
 
@@ -82,16 +119,29 @@ def _ready() -> int:
     return os.getpid()
 
 
+def capped_workers(workers: int | None, oversubscribe: bool = False) -> tuple[int, str | None]:
+    """``(workers to start, warning or None)``: the default is every core; more than the
+    cores is capped at the core count (with a warning) unless ``oversubscribe``."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ConfigError(f"invalid sweep option --workers = {workers!r}: must be an integer >= 1",
+                          field="--workers", value=workers)
+    cores = default_workers()
+    if workers is None:
+        return cores, None
+    if workers > cores and not oversubscribe:
+        return cores, (f"--workers {workers} is more than the {cores} core(s) available: using {cores} "
+                       "(give --oversubscribe to start more)")
+    return workers, None
+
+
 class LocalExecutor:
-    """Flies chunks on ``workers`` local processes (default: every core)."""
+    """Flies chunks on ``workers`` local processes (default: every core; more than the cores
+    only with ``oversubscribe``). Workers end when this process dies (:func:`exit_with_parent`)."""
 
     name = "local"
 
-    def __init__(self, workers: int | None = None):
-        if workers is not None and (not isinstance(workers, int) or workers < 1):
-            raise ConfigError(f"invalid sweep option --workers = {workers!r}: must be an integer >= 1",
-                              field="--workers", value=workers)
-        self.workers = workers or default_workers()
+    def __init__(self, workers: int | None = None, oversubscribe: bool = False):
+        self.workers, self.warning = capped_workers(workers, oversubscribe)
         self._pool: ProcessPoolExecutor | None = None
         self._env = None
 
@@ -101,7 +151,7 @@ class LocalExecutor:
         ctx = mp.get_context("spawn")
         barrier = ctx.Barrier(self.workers)
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
-                                         initargs=(barrier,))
+                                         initargs=(barrier, os.getpid()))
         try:
             # start every worker now (each loads the compiled loop once), so that the
             # campaign starts on all cores at once and start-up failures show here
@@ -154,16 +204,16 @@ class DaskExecutor:
 
     name = "dask"
 
-    def __init__(self, address: str, workers: int | None = None):
-        if not address or not (address == "local" or "://" in address or ":" in address):
+    def __init__(self, address: str, workers: int | None = None, oversubscribe: bool = False):
+        if not isinstance(address, str) or not (address == "local" or "://" in address or ":" in address):
             raise ConfigError(f"invalid sweep option --scheduler = {address!r}: give 'local' (a LocalCluster) or "
                               "a scheduler address like tcp://host:8786", field="--scheduler", value=address)
-        if workers is not None and (not isinstance(workers, int) or workers < 1):
-            raise ConfigError(f"invalid sweep option --workers = {workers!r}: must be an integer >= 1",
-                              field="--workers", value=workers)
         self.address = address
         self.requested_workers = workers
-        self.workers = workers or default_workers()
+        if address == "local":
+            self.workers, self.warning = capped_workers(workers, oversubscribe)
+        else:
+            self.workers, self.warning = capped_workers(workers, True)
         self.client = None
         self.cluster = None
         self._env = None
@@ -214,8 +264,9 @@ class DaskExecutor:
             yield futs[fut], fut.result()
 
 
-def make_executor(scheduler: str | None = None, workers: int | None = None):
-    """The executor for ``--scheduler`` (None = local processes) and ``--workers``."""
+def make_executor(scheduler: str | None = None, workers: int | None = None, oversubscribe: bool = False):
+    """The executor for ``--scheduler`` (None = local processes) and ``--workers``
+    (capped at the core count unless ``oversubscribe``; see :func:`capped_workers`)."""
     if scheduler is None or scheduler == "":
-        return LocalExecutor(workers)
-    return DaskExecutor(scheduler, workers)
+        return LocalExecutor(workers, oversubscribe)
+    return DaskExecutor(scheduler, workers, oversubscribe)

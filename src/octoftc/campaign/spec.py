@@ -148,6 +148,10 @@ class SweepSpec(BaseModel):
     wind: bool = True
     noise: bool = True
     rotor_speed_max_rpm: Annotated[float, Field(gt=0.0)] | None = None
+    #: The base scenario fully resolved (vehicle contents embedded): what the runs fly.
+    #: Workers build every run from it (they never re-read a file), and the digest covers
+    #: it, so ``--resume`` refuses a scenario or vehicle file edited since the sweep began.
+    resolved: dict = Field(default_factory=dict)
 
     # -- derived ---------------------------------------------------------------------
     @cached_property
@@ -157,9 +161,7 @@ class SweepSpec(BaseModel):
     @cached_property
     def base(self):
         """The resolved base scenario with the sweep-wide changes applied."""
-        from ..scenarios.builtin import resolve_scenario
-
-        sc = resolve_scenario(self.scenario)
+        sc = self.base_scenario
         ch = {"log_every": 0, "wind.enabled": self.wind, "noise.enabled": self.noise, "fdi.delay_s": self.fdi_delay_s}
         if self.duration_s is not None:
             ch["duration_s"] = self.duration_s
@@ -170,11 +172,21 @@ class SweepSpec(BaseModel):
         return sc.with_(**ch)
 
     @cached_property
-    def n_rotors(self) -> int:
+    def base_scenario(self):
+        """The stored resolved scenario (before the sweep-wide changes); the file named by
+        ``scenario`` is read only when :attr:`resolved` is empty."""
         from ..scenarios.builtin import resolve_scenario
+        from ..scenarios.schema import parse_scenario
+
+        if self.resolved:
+            return parse_scenario(self.resolved, source=f"resolved scenario of sweep ({self.scenario})")
+        return resolve_scenario(self.scenario)
+
+    @cached_property
+    def n_rotors(self) -> int:
         from ..plant.vehicle import load_vehicle
 
-        return load_vehicle(resolve_scenario(self.scenario).vehicle).n_rotors
+        return load_vehicle(self.base_scenario.vehicle).n_rotors
 
     @property
     def n_runs(self) -> int:
@@ -235,24 +247,82 @@ OPTION_OF = {"scenario": "--scenario", "healthy": "--healthy", "effectiveness": 
              "rotor_speed_max_rpm": "--rotor-speed-max"}
 
 
+def _scenario_key(scenario) -> str:
+    """A scenario file path made absolute (so that a sweep resumes from any folder); a
+    built-in name unchanged."""
+    from pathlib import Path
+
+    if not isinstance(scenario, str) or not scenario:
+        raise _bad("--scenario", scenario, "give a built-in name or the path of a scenario .toml file")
+    try:
+        p = Path(scenario)
+        if scenario.endswith(".toml") or p.is_file():
+            return str(p.resolve()) if p.is_file() else scenario
+    except OSError:
+        pass
+    return scenario
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="1", seeds: int = 1, seed: int = 1,
                onsets="0", duration_s: float | None = None, after_s: float | None = None, fdi_delay_s: float = 0.0,
-               wind: bool = True, noise: bool = True, rotor_speed_max_rpm: float | None = None) -> SweepSpec:
+               wind: bool = True, noise: bool = True, rotor_speed_max_rpm: float | None = None,
+               resolved: dict | None = None) -> SweepSpec:
     """A validated :class:`SweepSpec` from CLI-style values (strings for the lists).
+
+    Defaults are resolved here (``duration_s`` None = the scenario's; ``after_s`` None = the
+    scenario's, else the end of the climb if the run lasts longer; ``rotor_speed_max_rpm``
+    None = the scenario's, else the vehicle's), so that a spec compares equal whether a
+    default was given explicitly or not. ``resolved``: the resolved base scenario (from a
+    stored spec); None = resolve ``scenario`` (read its file) now.
 
     Raises :class:`~octoftc.errors.ConfigError` naming the option and the value.
     """
     from ..scenarios.builtin import resolve_scenario
+    from ..scenarios.schema import parse_scenario, scenario_dict
 
+    scenario = _scenario_key(scenario)
+    for opt, v in (("--duration", duration_s), ("--after", after_s), ("--fdi-delay", fdi_delay_s),
+                   ("--rotor-speed-max", rotor_speed_max_rpm)):
+        if v is not None and not _is_number(v):
+            raise _bad(opt, v, "must be a number")
+    for opt, v in (("--no-wind", wind), ("--no-noise", noise)):
+        if not isinstance(v, bool):
+            raise _bad(opt, v, "must be a boolean")
     try:
-        base = resolve_scenario(scenario)
+        if resolved:
+            base = parse_scenario(resolved, source=f"resolved scenario of the sweep ({scenario})")
+        else:
+            base = resolve_scenario(scenario)
+            resolved = scenario_dict(base)
     except ConfigError as exc:
         raise _bad("--scenario", scenario, str(exc)) from None
+    from ..plant.vehicle import load_vehicle
+
+    if duration_s is None:
+        duration_s = base.duration_s
+    if after_s is None:  # the scenario's window start, or the end of the climb, if the run reaches it
+        start = base.after_s if base.after_s is not None else base.trajectory.climb_s
+        if start < duration_s:
+            after_s = start
+    if rotor_speed_max_rpm is None:
+        rotor_speed_max_rpm = base.limits.rotor_speed_max_rpm
+        if rotor_speed_max_rpm is None:
+            rotor_speed_max_rpm = load_vehicle(base.vehicle).rotor_speed_max_rpm
     levels = _floats("--effectiveness", effectiveness, 0.0, 1.0, lo_open=True)
     if not isinstance(seeds, int) or isinstance(seeds, bool) or seeds < 1:
         raise _bad("--seeds", seeds, "the number of wind/noise seeds must be an integer >= 1")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise _bad("--seed", seed, "the base seed must be an integer >= 0")
+    from ..scenarios.schema import SEED_MAX
+
+    if seed + seeds - 1 > SEED_MAX:
+        raise _bad("--seed", seed, f"the last seed (seed + seeds - 1) must be at most {SEED_MAX} (int64)")
+    if seeds > 1_000_000:
+        raise _bad("--seeds", seeds, "at most 1000000 seeds per set")
     dur = base.duration_s if duration_s is None else duration_s
     if duration_s is not None and (not math.isfinite(duration_s) or duration_s <= 0):
         raise _bad("--duration", duration_s, "the duration must be a positive number of seconds")
@@ -268,7 +338,7 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
     try:
         spec = SweepSpec(scenario=scenario, healthy=healthy, effectiveness=levels, seeds=seeds, seed=seed, onsets=on,
                          duration_s=duration_s, after_s=after_s, fdi_delay_s=fdi_delay_s, wind=wind, noise=noise,
-                         rotor_speed_max_rpm=rotor_speed_max_rpm)
+                         rotor_speed_max_rpm=rotor_speed_max_rpm, resolved=resolved)
     except ValidationError as exc:
         err = exc.errors()[0]
         field = str(err["loc"][0]) if err.get("loc") else "?"
@@ -277,7 +347,8 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
     n = spec.n_rotors
     for label, base_w in spec.sets:
         if len(base_w) != n:
-            raise _bad("--healthy", label, f"has {len(base_w)} rotors but the vehicle '{base.vehicle}' has {n}")
+            vname = getattr(base.vehicle, "name", base.vehicle)
+            raise _bad("--healthy", label, f"has {len(base_w)} rotors but the vehicle '{vname}' has {n}")
     try:
         spec.base  # noqa: B018
     except ConfigError as exc:
@@ -291,4 +362,21 @@ def spec_from_json(text: str) -> SweepSpec:
                       seeds=data["seeds"], seed=data["seed"], onsets=data["onsets"], duration_s=data["duration_s"],
                       after_s=data.get("after_s"),
                       fdi_delay_s=data["fdi_delay_s"], wind=data["wind"], noise=data["noise"],
-                      rotor_speed_max_rpm=data["rotor_speed_max_rpm"])
+                      rotor_speed_max_rpm=data["rotor_speed_max_rpm"], resolved=data.get("resolved") or None)
+
+
+def describe_changes(old, new, prefix: str = "") -> list[str]:
+    """Dotted paths at which two JSON-like values differ, each as 'path was X, now Y'."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for k in sorted(set(old) | set(new)):
+            out += describe_changes(old.get(k), new.get(k), f"{prefix}.{k}" if prefix else str(k))
+        return out
+    if old != new:
+        return [f"{prefix or 'value'} was {_short(old)}, now {_short(new)}"]
+    return []
+
+
+def _short(v) -> str:
+    r = repr(v)
+    return r if len(r) <= 70 else r[:60] + "...]"

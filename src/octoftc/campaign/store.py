@@ -2,7 +2,9 @@
 
 Layout of an output folder ``DIR``::
 
-    DIR/sweep.json                 the specification (resume checks it)
+    DIR/sweep.json                 the specification, with the fully resolved scenario and
+                                   vehicle contents and their digest (resume checks it)
+    DIR/sweep.lock                 held (fcntl.flock) by the sweep running in DIR, with its pid
     DIR/results.parquet/           the dataset: one row per finished run
         part-0000000-0000015.parquet   runs 0..15 (each part written to a temporary
         ...                            file and renamed: a part is whole or absent)
@@ -10,15 +12,20 @@ Layout of an output folder ``DIR``::
 
 A finished sweep is *compacted*: the parts are merged into one file sorted by run index
 (``part-all.parquet``), so ``pandas.read_parquet("DIR/results.parquet")`` returns the rows
-in run order. Interrupted at any moment, the folder holds whole parts only; ``--resume``
-reads the run indices present and flies the others. :func:`load_results` is the reader
-that also drops a duplicate row (possible only if a compaction was itself interrupted).
+in run order. The merge is atomic: the merged file is written into a new folder beside the
+dataset, which is then swapped with ``results.parquet`` in one step (Linux
+``renameat2(RENAME_EXCHANGE)``; elsewhere two renames, between which the dataset is briefly
+absent): a reader sees the parts or the merged file, never both, so never a duplicate row.
+Interrupted at any moment, the folder holds whole parts only; ``--resume`` repairs an
+interrupted merge, reads the run indices present and flies the others.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 import uuid
 import warnings
 from pathlib import Path
@@ -26,7 +33,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..errors import ConfigError
+from ..errors import ConfigError, OutputError
 
 f64, i64, s, b = pa.float64(), pa.int64(), pa.string(), pa.bool_()
 
@@ -50,6 +57,18 @@ SCHEMA = pa.schema([
 DATASET = "results.parquet"
 MANIFEST = "sweep.json"
 COMPACT = "part-all.parquet"
+LOCK = "sweep.lock"
+_MERGE_PREFIX = f".{DATASET}.merge-"
+_OLD_PREFIX = f".{DATASET}.old-"
+
+
+def _failpoint(name: str) -> None:
+    """Fault injection for the tests: ``OCTOFTC_FAILPOINT=<name>`` kills this process
+    (SIGKILL, no clean-up) when it reaches the point ``name``."""
+    if os.environ.get("OCTOFTC_FAILPOINT") == name:
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
 
 
 class ResultStore:
@@ -58,21 +77,77 @@ class ResultStore:
     def __init__(self, out_dir: str | Path):
         self.out = Path(out_dir)
         self.dir = self.out / DATASET
+        self._lock_fd: int | None = None
+
+    def check_folder(self) -> None:
+        """ConfigError unless ``out`` is (or can become) a folder that we can write."""
+        try:
+            if self.out.exists() and not self.out.is_dir():
+                raise ConfigError(f"invalid sweep option --out = '{self.out}': it is a file; give a folder (it is "
+                                  "created if missing)", field="--out", value=str(self.out))
+            self.out.mkdir(parents=True, exist_ok=True)
+            if not os.access(self.out, os.W_OK | os.X_OK):
+                raise PermissionError(errno.EACCES, "Permission denied", str(self.out))
+        except OSError as exc:
+            raise ConfigError(f"invalid sweep option --out = '{self.out}': cannot be written: "
+                              f"{exc.strerror or exc}", field="--out", value=str(self.out)) from None
+
+    # -- lock --------------------------------------------------------------------------
+    def lock(self) -> None:
+        """Take the folder's lock (``sweep.lock``) for this process, or ConfigError naming the
+        process that holds it. Released by :meth:`unlock` or when this process ends."""
+        import fcntl
+
+        self.check_folder()
+        path = self.out / LOCK
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise ConfigError(f"invalid sweep option --out = '{self.out}': cannot create {LOCK}: "
+                              f"{exc.strerror or exc}", field="--out", value=str(self.out)) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                holder = os.read(fd, 200).decode(errors="replace").strip() or "unknown"
+            finally:
+                os.close(fd)
+            raise ConfigError(f"invalid sweep option --out = '{self.out}': another sweep is running in it "
+                              f"(pid {holder}, holding {path}); wait for it or choose another folder",
+                              field="--out", value=str(self.out)) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._lock_fd = fd
+
+    def unlock(self) -> None:
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)  # closing the descriptor releases the flock
+            self._lock_fd = None
 
     # -- manifest ----------------------------------------------------------------------
     def read_manifest(self) -> dict | None:
+        """The stored ``sweep.json`` (None if absent); ConfigError if it is not a manifest."""
         p = self.out / MANIFEST
-        if not p.is_file():
-            return None
-        return json.loads(p.read_text())
+        try:
+            if not p.is_file():
+                return None
+            data = json.loads(p.read_bytes().decode("utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ConfigError(f"invalid sweep folder '{self.out}': {MANIFEST} is unreadable or corrupt ({exc}); "
+                              f"move it away to start a new sweep there", field="--out", value=str(self.out)) from None
+        if not isinstance(data, dict) or not isinstance(data.get("spec"), dict):
+            raise ConfigError(f"invalid sweep folder '{self.out}': {MANIFEST} does not hold a sweep specification",
+                              field="--out", value=str(self.out))
+        return data
 
     def write_manifest(self, spec) -> None:
         from .. import __version__
+        from ..scenarios.schema import scenario_digest
 
         self.out.mkdir(parents=True, exist_ok=True)
         data = {"octoftc_version": __version__, "source_digest": _sources(), "spec": json.loads(spec.to_json()),
-                "digest": spec.digest, "n_runs": spec.n_runs}
-        _atomic_write_bytes(self.out / MANIFEST, (json.dumps(data, indent=2) + "\n").encode())
+                "digest": spec.digest, "scenario_digest": scenario_digest(spec.base_scenario), "n_runs": spec.n_runs}
+        _atomic_write_bytes(self.out / MANIFEST, (json.dumps(data, indent=2, allow_nan=False) + "\n").encode())
 
     # -- parts -------------------------------------------------------------------------
     def parts(self) -> list[Path]:
@@ -81,6 +156,13 @@ class ResultStore:
         return sorted(p for p in self.dir.glob("part-*.parquet") if p.is_file())
 
     def clean_temporaries(self) -> None:
+        """Remove temporary files and repair an interrupted merge (see the module docstring)."""
+        old = sorted(self.out.glob(_OLD_PREFIX + "*"))
+        if not self.dir.exists() and old:  # killed between the two renames: the old parts are whole
+            os.rename(old[0], self.dir)
+            old = old[1:]
+        for p in old + sorted(self.out.glob(_MERGE_PREFIX + "*")):
+            shutil.rmtree(p, ignore_errors=True)
         if self.dir.is_dir():
             for p in self.dir.glob(".tmp-*"):
                 p.unlink(missing_ok=True)
@@ -99,9 +181,13 @@ class ResultStore:
         table = pa.Table.from_pylist(rows, schema=SCHEMA)
         path = self.dir / f"part-{first:07d}-{last:07d}.parquet"
         tmp = self.dir / f".tmp-{uuid.uuid4().hex}"
-        pq.write_table(table, tmp)
-        _fsync(tmp)
-        os.replace(tmp, path)
+        try:
+            pq.write_table(table, tmp)
+            _fsync(tmp)
+            os.replace(tmp, path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(f"cannot write the results part '{path}': {exc.strerror or exc}", path=path) from None
         return path
 
     def read_table(self) -> pa.Table:
@@ -111,22 +197,35 @@ class ResultStore:
         return pa.concat_tables([pq.read_table(p, schema=SCHEMA) for p in parts])
 
     def compact(self) -> None:
-        """Merge all parts into one file sorted by run index (atomically, then drop the parts)."""
+        """Merge all parts into one file sorted by run index, atomically: the merged file is
+        written into a new folder, which then takes the place of the dataset in one step."""
         parts = self.parts()
         if not parts or parts == [self.dir / COMPACT]:
             return
         df = _dedupe(self.read_table().to_pandas())
         table = pa.Table.from_pandas(df, schema=SCHEMA, preserve_index=False)
-        tmp = self.dir / f".tmp-{uuid.uuid4().hex}"
-        pq.write_table(table, tmp)
-        _fsync(tmp)
-        os.replace(tmp, self.dir / COMPACT)
-        for p in parts:
-            if p.name != COMPACT:
-                p.unlink(missing_ok=True)
+        new = self.out / f"{_MERGE_PREFIX}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        new.mkdir()
+        pq.write_table(table, new / COMPACT)
+        _fsync(new / COMPACT)
+        _failpoint("merge-written")
+        from ..analysis.io import _exchange
+
+        if _exchange(new, self.dir):  # `new` now holds the old parts
+            _failpoint("merge-swapped")
+            shutil.rmtree(new, ignore_errors=True)
+            return
+        old = self.out / f"{_OLD_PREFIX}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        os.rename(self.dir, old)
+        _failpoint("merge-between-renames")
+        os.rename(new, self.dir)
+        shutil.rmtree(old, ignore_errors=True)
 
     def prepare(self, spec, resume: bool) -> set[int]:
         """Check the folder against ``spec``; return the run indices already done."""
+        self.check_folder()
+        if resume:
+            self.clean_temporaries()
         man = self.read_manifest()
         has_rows = bool(self.parts())
         if not resume:
@@ -140,18 +239,12 @@ class ResultStore:
             if has_rows:
                 raise ConfigError(f"invalid sweep option --resume: '{self.out}' has results but no {MANIFEST}",
                                   field="--resume", value=str(self.out))
-            self.write_manifest(spec)
-            return set()
-        self.clean_temporaries()
+            raise ConfigError(f"invalid sweep option --resume: '{self.out}' holds no sweep (no {MANIFEST}); run "
+                              "without --resume to start one there", field="--resume", value=str(self.out))
         if man.get("digest") != spec.digest:
-            old = man.get("spec", {})
-            new = json.loads(spec.to_json())
-            diff = [k for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
-            from .spec import OPTION_OF
-
-            detail = "; ".join(f"{OPTION_OF.get(k, k)} was {old.get(k)!r}, now {new.get(k)!r}" for k in diff)
-            raise ConfigError(f"invalid sweep option --resume: the options differ from the sweep in '{self.out}' "
-                              f"({detail})", field="--resume", value=str(self.out))
+            raise ConfigError(f"invalid sweep option --resume: the sweep differs from the one in '{self.out}' "
+                              f"({describe_spec_change(man.get('spec', {}), json.loads(spec.to_json()))})",
+                              field="--resume", value=str(self.out))
         if man.get("source_digest") not in (None, _sources()):
             warnings.warn(f"octoftc's sources changed since the sweep in '{self.out}' started: the runs flown now "
                           "may differ from those already stored", stacklevel=2)
@@ -161,6 +254,29 @@ class ResultStore:
             raise ConfigError(f"invalid sweep option --resume: '{self.out}' holds run indices beyond the sweep",
                               field="--resume", value=str(self.out))
         return done
+
+
+def describe_spec_change(old: dict, new: dict) -> str:
+    """What differs between two stored specs: options by their flag, scenario and vehicle
+    contents by their dotted field (``scenario: wind.preset was 'a', now 'b'``)."""
+    from .spec import OPTION_OF, describe_changes
+
+    out = []
+    for k in sorted(set(old) | set(new)):
+        if k == "resolved":
+            if not old.get(k):
+                out.append(f"{MANIFEST} has no resolved scenario (written by an older octoftc)")
+                continue
+            ch = describe_changes(old.get(k), new.get(k))
+            vch = [c for c in ch if c.startswith("vehicle")]
+            sch = [c for c in ch if not c.startswith("vehicle")]
+            if sch:
+                out.append("scenario contents changed: " + ", ".join(sch[:6]) + (" ..." if len(sch) > 6 else ""))
+            if vch:
+                out.append("vehicle contents changed: " + ", ".join(vch[:6]) + (" ..." if len(vch) > 6 else ""))
+        elif old.get(k) != new.get(k):
+            out.append(f"{OPTION_OF.get(k, k)} was {old.get(k)!r}, now {new.get(k)!r}")
+    return "; ".join(out)
 
 
 def _sources() -> str:
@@ -200,8 +316,13 @@ def _fsync(path: Path) -> None:
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".tmp-{uuid.uuid4().hex}-{path.name}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    try:
+        tmp.write_bytes(data)
+        _fsync(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"cannot write '{path}': {exc.strerror or exc}", path=path) from None
 
 
 def bitwise_differences(a, b, exclude=("wall_time_s", "worker")) -> list[str]:

@@ -9,10 +9,8 @@ from typing import Optional
 
 import typer
 
-from ..errors import ConfigError
-from . import app, fail_invalid
-
-EXIT_INTERRUPTED = 130
+from ..errors import ConfigError, OutputError
+from . import EXIT_INTERRUPTED, app, fail_invalid, fail_output
 
 _SPEC_DEFAULTS = {"scenario": "case1", "healthy": "all", "effectiveness": "1", "seeds": 1, "seed": 1, "onsets": "0",
                   "duration_s": None, "after_s": None, "fdi_delay_s": 0.0, "wind": True, "noise": True,
@@ -49,7 +47,9 @@ def sweep(
                                                     help="rotor speed limit [rpm] [default: the vehicle's, none]"),
     scenario: Optional[str] = typer.Option(None, "--scenario", help="base scenario: built-in name or .toml (its "
                                            "controller, wind preset, trajectory) [default: case1]"),
-    workers: Optional[int] = typer.Option(None, "--workers", help="worker processes [default: every core]"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="worker processes [default: every core; more than "
+                                          "the cores only with --oversubscribe]"),
+    oversubscribe: bool = typer.Option(False, "--oversubscribe", help="allow --workers above the core count"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask: 'local' (LocalCluster) or a scheduler "
                                             "address tcp://host:8786 [default: local processes, no Dask]"),
     out: Path = typer.Option(Path("out/sweep"), "--out", help="output folder (results.parquet/, sweep.json, "
@@ -85,12 +85,21 @@ def sweep(
              "rotor_speed_max_rpm": rotor_speed_max}
     try:
         values = dict(_SPEC_DEFAULTS)
-        man = ResultStore(out).read_manifest() if resume else None
-        if man is not None:
-            values.update(man["spec"])
+        if resume:
+            store = ResultStore(out)
+            store.check_folder()
+            man = store.read_manifest()
+            if man is None:
+                raise ConfigError(f"invalid sweep option --resume: '{out}' holds no sweep (no sweep.json); run "
+                                  "without --resume to start one there", field="--resume", value=str(out))
+            # the stored options (their defaults resolved), except the resolved scenario: it is
+            # resolved again from the named scenario, and a change is refused below
+            values.update({k: v for k, v in man["spec"].items() if k in _SPEC_DEFAULTS})
         values.update({k: v for k, v in given.items() if v is not None})
         spec = build_spec(**values)
-        executor = make_executor(scheduler, workers)  # validates --scheduler and --workers; starts nothing
+        executor = make_executor(scheduler, workers, oversubscribe)  # validates; starts nothing
+        if getattr(executor, "warning", None):
+            typer.echo(f"warning: {executor.warning}", err=True)
         if chunk_size is not None and chunk_size < 1:
             raise ConfigError(f"invalid sweep option --chunk-size = {chunk_size}: must be an integer >= 1",
                               field="--chunk-size", value=chunk_size)
@@ -138,6 +147,10 @@ def sweep(
         if prog is not None:
             prog.stop()
         fail_invalid(exc)
+    except OutputError as exc:
+        if prog is not None:
+            prog.stop()
+        fail_output(exc)
     except KeyboardInterrupt:
         if prog is not None:
             prog.stop()
@@ -192,14 +205,19 @@ def sweep_plot(
 
     try:
         df = load_results(directory)
+        man = ResultStore(directory).read_manifest() or {}
     except ConfigError as exc:
         fail_invalid(exc)
-    man = ResultStore(directory).read_manifest() or {}
     vehicle = "storm8"
     try:
         from ..scenarios.builtin import resolve_scenario
+        from ..scenarios.schema import parse_scenario
 
-        vehicle = resolve_scenario(man.get("spec", {}).get("scenario", "case1")).vehicle
+        spec = man.get("spec", {})
+        if spec.get("resolved"):
+            vehicle = parse_scenario(spec["resolved"]).vehicle
+        else:
+            vehicle = resolve_scenario(spec.get("scenario", "case1")).vehicle
     except ConfigError:
         pass
     if suffix and not all(c.isalnum() or c in "-_." for c in suffix):
