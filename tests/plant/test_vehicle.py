@@ -216,3 +216,67 @@ def test_malformed_toml(tmp_path):
     with pytest.raises(ConfigError) as ei:
         load_vehicle(p)
     assert "TOML" in str(ei.value)
+
+
+# -- issue 12: hostile inputs end in a ConfigError, never another exception ------------------
+@pytest.mark.parametrize("raw, what", [
+    (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "binary"),
+    (b'name = "caf\xe9"\n', "UTF-8"),
+])
+def test_binary_or_non_utf8_vehicle_file(tmp_path, raw, what):
+    p = tmp_path / "v.toml"
+    p.write_bytes(raw)
+    with pytest.raises(ConfigError, match=what) as e:
+        load_vehicle(p)
+    assert e.value.field == "vehicle" and str(p) in str(e.value)
+
+
+@pytest.mark.parametrize("ring, field", [
+    ("count = 8.7", "ring.count"), ("count = true", "ring.count"), ('count = "8"', "ring.count"),
+    ("count = 0", "ring.count"), ("first_spin = 1.0", "ring.first_spin"), ("step_deg = nan", "ring.step_deg"),
+    ("step_deg = true", "ring.step_deg"),
+])
+def test_ring_counts_are_integers_and_numbers_finite(tmp_path, ring, field):
+    key = ring.split(" = ")[0]
+    text = STORM8_TOML.format(extra="")
+    text = "\n".join(ring if line.startswith(key + " =") else line for line in text.splitlines())
+    if key not in STORM8_TOML:
+        text += "\n" + ring
+    p = tmp_path / "v.toml"
+    p.write_text(text + "\n")
+    with pytest.raises(ConfigError) as e:
+        load_vehicle(p)
+    assert e.value.field == field
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"mass_kg": True}, "mass_kg"), ({"mass_kg": "1.2"}, "mass_kg"), ({"spin": (1, -1, 1, -1, 1, -1, 1, 1.0)}, "spin"),
+    ({"azimuth_deg": (0.0,) * 7 + (math.inf,)}, "azimuth_deg"), ({"spin": (True,) * 8}, "spin"),
+    ({"name": ""}, "name"),
+])
+def test_strict_types(storm8, change, field):
+    with pytest.raises(ConfigError) as e:
+        storm8.replace(**change)
+    assert (e.value.field or "").startswith(field)
+
+
+def test_a_name_where_a_vehicle_is_expected(storm8):
+    from octoftc.plant.vehicle import as_vehicle
+
+    assert as_vehicle("storm8") == storm8 and as_vehicle(storm8) is storm8
+    assert load_vehicle(storm8) is storm8
+    with pytest.raises(ConfigError, match="argument 'vehicle'"):
+        as_vehicle("storm9")
+    for bad in (8, None, 1.5, ["storm8"]):
+        with pytest.raises(ConfigError, match="vehicle"):
+            as_vehicle(bad)
+    with pytest.raises(ConfigError, match="vehicle"):
+        load_vehicle("x" * 300 + ".toml")  # a name longer than the file system allows
+    with pytest.raises(ConfigError, match="vehicle"):
+        load_vehicle("bad\0name")
+
+
+def test_vehicle_table_loads_like_its_file(storm8):
+    from dataclasses import asdict
+
+    assert load_vehicle(asdict(storm8)) == storm8

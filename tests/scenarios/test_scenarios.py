@@ -94,3 +94,58 @@ def test_reference_derivatives_are_consistent():
     assert out[0] == pytest.approx(np.sin(0.2 * tau) * np.cos(0.1 * tau))  # eq. (103)
     assert out[1] == pytest.approx(np.sin(0.2 * tau) * np.sin(0.1 * tau))
     assert out[2] == -10.0
+
+
+# -- issue 12: strict types, finite floats, safe names ---------------------------------------
+@pytest.mark.parametrize("change, field", [
+    ({"trajectory.z_des_m": float("nan")}, "trajectory.z_des_m"),
+    ({"controller.yaw.psi_d_deg": float("inf")}, "controller.yaw.psi_d_deg"),
+    ({"controller.inner.Phi": float("-inf")}, "controller.inner.Phi"),
+    ({"limits.tilt_max_deg": float("nan")}, "limits.tilt_max_deg"),
+    ({"seed": True}, "seed"), ({"seed": 2**63}, "seed"), ({"log_every": 1.0}, "log_every"),
+    ({"duration_s": True}, "duration_s"), ({"duration_s": "2"}, "duration_s"),
+    ({"noise.enabled": "yes"}, "noise.enabled"), ({"controller.redistribute": 1}, "controller.redistribute"),
+    ({"faults.effectiveness": [1, 1, 1, 1, 1, 1, 1, True]}, "faults.effectiveness"),
+    ({"noise.variance": float("inf")}, "noise.variance"),
+    ({"name": "../x"}, "name"), ({"name": "a" * 101}, "name"), ({"name": "/abs"}, "name"),
+    ({"controller.outer.Q": [1e300] * 9}, "controller.outer.Q"),
+])
+def test_meaningless_values_are_refused_naming_the_field(change, field):
+    with pytest.raises(ConfigError) as e:
+        builtin_scenario("case1").with_(**change)
+    assert e.value.field.startswith(field)
+
+
+def test_integers_accepted_for_floats_and_safe_names_kept():
+    sc = builtin_scenario("case1").with_(duration_s=2, name="a-b_c.1", **{"trajectory.z_des_m": -5})
+    assert sc.duration_s == 2.0 and isinstance(sc.duration_s, float)
+    assert all(builtin_scenario(n).name == n for n in builtin_names())
+
+
+def test_safety_net_covers_fields_declared_with_plain_types():
+    # a field added later as plain `float`/`int` still refuses bool, str and NaN
+    from octoftc.scenarios.schema import _Model
+
+    class Later(_Model):
+        x: float = 0.0
+        n: int = 0
+
+    for bad in ({"x": True}, {"x": "1"}, {"x": float("nan")}, {"n": True}):
+        with pytest.raises(Exception, match="boolean|string|finite"):
+            Later(**bad)
+    assert Later(x=1, n=2).x == 1.0
+
+
+def test_relative_vehicle_path_is_relative_to_the_scenario_file(tmp_path, monkeypatch):
+    import shutil
+    from importlib import resources
+
+    d = tmp_path / "d"
+    d.mkdir()
+    shutil.copy(resources.files("octoftc") / "presets" / "vehicles" / "hexa.toml", d / "v.toml")
+    (d / "s.toml").write_text('vehicle = "v.toml"\n[faults]\neffectiveness = [1, 1, 1, 1, 1, 1]\n')
+    monkeypatch.chdir(tmp_path)
+    sc = load_scenario("d/s.toml")
+    assert sc.vehicle == str((d / "v.toml").resolve())
+    embedded = resolved_scenario(sc)
+    assert embedded.vehicle.n_rotors == 6 and "[vehicle]" in scenario_to_toml(sc)

@@ -10,8 +10,8 @@ from typing import Optional
 import numpy as np
 import typer
 
-from ..errors import ConfigError
-from . import app, fail_invalid
+from ..errors import ConfigError, OutputError
+from . import app, fail_invalid, fail_output
 
 CSV_COLUMNS = ("t_s", "u_mps", "v_mps", "w_mps", "p_radps", "q_radps", "r_radps")
 #: Largest record the command will hold in memory (samples).
@@ -20,6 +20,39 @@ PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 OPTION_OF_FIELD = {"preset": "--preset", "altitude_m": "--altitude", "airspeed_mps": "--airspeed",
                    "span_m": "--span", "spec": "--spec", "duration_s": "--duration", "dt_s": "--dt",
                    "seed": "--seed", "out": "--out", "plot": "--plot"}
+
+def check_writable(path: Path, option: str) -> None:
+    """ConfigError (exit 2) unless ``path``'s folder exists or can be created and is writable."""
+    import os
+
+    try:
+        if path.is_dir():
+            raise ConfigError(f"wind: option {option} '{path}' is a folder: give a file name", field=option,
+                              value=str(path))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not os.access(path.parent, os.W_OK | os.X_OK):
+            raise PermissionError(13, "Permission denied", str(path.parent))
+        if len(path.name.encode()) > 250:
+            raise OSError(36, "File name too long", str(path))
+    except OSError as exc:
+        raise ConfigError(f"wind: option {option} '{path}' cannot be written: {exc.strerror or exc}", field=option,
+                          value=str(path)) from None
+
+
+def atomic_write(path: Path, write) -> None:
+    """``write(tmp)`` then rename ``tmp`` onto ``path``; OutputError (exit 4) naming the path."""
+    import os
+    import uuid
+
+    tmp = path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"wind: cannot write '{path}': {exc.strerror or exc}", path=path) from None
+    finally:
+        tmp.unlink(missing_ok=True)
+
 
 def write_csv(path: Path, t: np.ndarray, y: np.ndarray) -> None:
     """Write ``t`` (N,) and ``y`` (N, 6) with the header :data:`CSV_COLUMNS`."""
@@ -109,6 +142,9 @@ def wind(
             raise ConfigError(f"wind: field 'duration_s' = {duration!r} with dt_s = {dt!r} gives "
                               f"{duration / dt + 1:.3g} samples; at most {MAX_SAMPLES:.3g} are allowed",
                               field="duration_s", value=duration)
+        for opt, path in (("--out", out), ("--plot", plot)):
+            if path is not None:
+                check_writable(path, opt)
         resolved = dryden_preset(preset, altitude_m=altitude, airspeed_mps=airspeed, span_m=span, spec=spec)
         t, y = simulate_dryden(resolved, duration, dt, np.random.default_rng(seed))
     except ConfigError as exc:
@@ -120,14 +156,16 @@ def wind(
 
     for line in summary_lines(resolved, y):
         typer.echo(line)
-    if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_csv(out, t, y)
-        side = out.with_suffix(".json")
-        side.write_text(json.dumps(resolved.to_dict(), indent=2) + "\n")
-        typer.echo(f"wrote {out} and {side}")
-    if plot is not None:
-        plot.parent.mkdir(parents=True, exist_ok=True)
-        plot_wind(plot, t, y, f"Dryden '{preset}' ({resolved.spec}, V = {resolved.airspeed_mps:.3g} m/s, "
-                              f"b = {resolved.span_m:.3g} m), seed {seed}, dt = {dt:g} s")
-        typer.echo(f"wrote {plot}")
+    try:
+        if out is not None:
+            atomic_write(out, lambda p: write_csv(p, t, y))
+            side = out.with_suffix(".json")
+            atomic_write(side, lambda p: p.write_text(json.dumps(resolved.to_dict(), indent=2) + "\n"))
+            typer.echo(f"wrote {out} and {side}")
+        if plot is not None:
+            title = (f"Dryden '{preset}' ({resolved.spec}, V = {resolved.airspeed_mps:.3g} m/s, "
+                     f"b = {resolved.span_m:.3g} m), seed {seed}, dt = {dt:g} s")
+            atomic_write(plot, lambda p: plot_wind(p, t, y, title))
+            typer.echo(f"wrote {plot}")
+    except OutputError as exc:
+        fail_output(exc)
