@@ -63,9 +63,9 @@ _OLD_PREFIX = f".{DATASET}.old-"
 
 
 def _failpoint(name: str) -> None:
-    """Fault injection for the tests: ``OCTOFTC_FAILPOINT=<name>`` kills this process
-    (SIGKILL, no clean-up) when it reaches the point ``name``."""
-    if os.environ.get("OCTOFTC_FAILPOINT") == name:
+    """Fault injection for the tests: ``OCTOFTC_FAILPOINT=<name>[,<name>...]`` kills this
+    process (SIGKILL, no clean-up) when it reaches the point ``name``."""
+    if name in os.environ.get("OCTOFTC_FAILPOINT", "").split(","):
         import signal
 
         os.kill(os.getpid(), signal.SIGKILL)
@@ -79,12 +79,14 @@ class ResultStore:
         self.dir = self.out / DATASET
         self._lock_fd: int | None = None
 
-    def check_folder(self) -> None:
-        """ConfigError unless ``out`` is (or can become) a folder that we can write."""
+    def check_folder(self, create: bool = True) -> None:
+        """ConfigError unless ``out`` is (or, with ``create``, can become) a folder we can write."""
         try:
             if self.out.exists() and not self.out.is_dir():
                 raise ConfigError(f"invalid sweep option --out = '{self.out}': it is a file; give a folder (it is "
                                   "created if missing)", field="--out", value=str(self.out))
+            if not create and not self.out.exists():
+                return
             self.out.mkdir(parents=True, exist_ok=True)
             if not os.access(self.out, os.W_OK | os.X_OK):
                 raise PermissionError(errno.EACCES, "Permission denied", str(self.out))

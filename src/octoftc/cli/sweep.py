@@ -87,7 +87,7 @@ def sweep(
         values = dict(_SPEC_DEFAULTS)
         if resume:
             store = ResultStore(out)
-            store.check_folder()
+            store.check_folder(create=False)
             man = store.read_manifest()
             if man is None:
                 raise ConfigError(f"invalid sweep option --resume: '{out}' holds no sweep (no sweep.json); run "
