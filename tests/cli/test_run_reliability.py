@@ -240,3 +240,14 @@ def test_design_without_solution_exits_2(tmp_path, capsys, monkeypatch):
     rc, err = _run(["run", "case1", "--out", str(tmp_path / "o")] + SHORT, capsys)
     assert rc == 2 and "controller" in err and "no solution" in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("args", [
+    ["run", "x" * 300], ["run", "x" * 300 + ".toml"], ["design", "x" * 300], ["sweep", "--scenario", "x" * 300, "-q"],
+    ["sweep", "--out", "x" * 300, "--healthy", "11111111", "-q"], ["sweep-plot", "x" * 300],
+])
+def test_300_character_names_and_paths_exit_2(tmp_path, capsys, monkeypatch, args):
+    monkeypatch.chdir(tmp_path)
+    rc, err = _run(args, capsys)
+    assert rc == 2 and "error:" in err
+    assert list(tmp_path.iterdir()) == []

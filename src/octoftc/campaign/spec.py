@@ -300,6 +300,9 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
             resolved = scenario_dict(base)
     except ConfigError as exc:
         raise _bad("--scenario", scenario, str(exc)) from None
+    except OSError as exc:  # e.g. a name longer than the file system allows
+        raise _bad("--scenario", scenario, f"not a built-in name and not a readable file ({exc.strerror or exc})"
+                   ) from None
     from ..plant.vehicle import load_vehicle
 
     if duration_s is None:

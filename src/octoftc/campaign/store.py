@@ -296,10 +296,15 @@ def load_results(out_dir: str | Path):
     """The results of a sweep folder (or of its ``results.parquet``) as a pandas DataFrame,
     one row per run, sorted by run index."""
     p = Path(out_dir)
-    if p.name != DATASET and (p / DATASET).exists():
-        p = p / DATASET
-    store = ResultStore(p.parent)
-    if not store.parts():
+    try:
+        if p.name != DATASET and (p / DATASET).exists():
+            p = p / DATASET
+        store = ResultStore(p.parent)
+        parts = store.parts()
+    except OSError as exc:
+        raise ConfigError(f"no sweep results in '{str(out_dir)[:80]}': {exc.strerror or exc}", field="DIR",
+                          value=str(out_dir)) from None
+    if not parts:
         raise ConfigError(f"no sweep results in '{out_dir}' (expected {DATASET}/ with part files)",
                           field="DIR", value=str(out_dir))
     return _dedupe(store.read_table().to_pandas())

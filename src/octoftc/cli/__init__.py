@@ -40,6 +40,18 @@ def fail_output(exc: Exception) -> None:
     raise typer.Exit(EXIT_OUTPUT)
 
 
+def resolve(scenario: str):
+    """``resolve_scenario`` for the CLI: a name the file system refuses (too long, ...) is a
+    ConfigError naming the argument, not an OSError."""
+    from ..scenarios.builtin import resolve_scenario
+
+    try:
+        return resolve_scenario(scenario)
+    except OSError as exc:
+        raise ConfigError(f"scenario {scenario[:60]!r}{'...' if len(scenario) > 60 else ''}: not a built-in name and "
+                          f"not a readable file ({exc.strerror or exc})", field="scenario", value=scenario) from None
+
+
 def _register() -> None:
     from . import run, sweep, wind  # noqa: F401  (each module registers its commands on `app`)
 

@@ -10,7 +10,7 @@ import numpy as np
 import typer
 
 from ..errors import ConfigError
-from . import EXIT_DIVERGED, app, fail_invalid
+from . import EXIT_DIVERGED, app, fail_invalid, resolve
 
 
 @app.command()
@@ -72,11 +72,10 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
     results could not be written (nothing half-written is left)."""
     from ..analysis.io import check_out_dir, write_run
     from ..errors import OutputError
-    from ..scenarios.builtin import resolve_scenario
     from ..sim.engine import simulate
 
     try:
-        sc = resolve_scenario(scenario)
+        sc = resolve(scenario)
         changes = {}
         if seed is not None:
             changes["seed"] = seed
@@ -146,11 +145,10 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="out
 def design(scenario: str = typer.Argument("case1", help="scenario whose controller to design"),
            as_json: bool = typer.Option(False, "--json", help="print JSON")) -> None:
     """Print M, P2, Phi and the eigenvalues of A11_hat for the inner and outer loops (Table 3)."""
-    from ..scenarios.builtin import resolve_scenario
     from ..sim.engine import designs_for
 
     try:
-        d = designs_for(resolve_scenario(scenario))
+        d = designs_for(resolve(scenario))
     except ConfigError as exc:
         fail_invalid(exc)
     data = {"inner": d.inner.to_dict(), "outer": d.outer.to_dict()}

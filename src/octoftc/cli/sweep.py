@@ -218,7 +218,7 @@ def sweep_plot(
             vehicle = parse_scenario(spec["resolved"]).vehicle
         else:
             vehicle = resolve_scenario(spec.get("scenario", "case1")).vehicle
-    except ConfigError:
+    except (ConfigError, OSError):
         pass
     if suffix and not all(c.isalnum() or c in "-_." for c in suffix):
         fail_invalid(ConfigError(f"invalid option --suffix = {suffix!r}: letters, digits, '-', '_' and '.' only",
