@@ -1,8 +1,9 @@
 """Issue 12: campaigns that cannot mix, cannot collide and cannot be corrupted by a kill.
 
-The fault-injection test kills a tiny sweep with SIGKILL at several points (the whole
-process group during flight; the main process alone between chunks and at two moments of
-the final merge), resumes it, and compares the results with an uninterrupted sweep."""
+The fault-injection test kills a small sweep with SIGKILL at several points (the main
+process alone, and the whole process group, while it flies and right after a stored chunk;
+the main process alone at two moments of the final merge), resumes it each time, and
+compares the results with an uninterrupted sweep."""
 
 from __future__ import annotations
 
@@ -157,7 +158,8 @@ def test_second_sweep_into_a_locked_folder_exits_2_naming_the_first(tmp_path, ca
 
 # -- the fault-injection test: items 9 and 12, and resume after SIGKILL anywhere ---------------
 HEALTHY = "11111111,11110000,10101010,01010101,11001100,00110011"
-ARGS = ["--healthy", HEALTHY, "--duration", "0.3", "--after", "0.1", "--chunk-size", "1", "--workers", "2",
+# long enough runs (about 0.1 s of compiled flight each) that a kill lands mid-sweep
+ARGS = ["--healthy", HEALTHY, "--duration", "150", "--after", "10", "--chunk-size", "1", "--workers", "2",
         "--quiet"]
 
 
@@ -208,35 +210,40 @@ def _readers_see_no_duplicates(out: Path) -> int:
     return len(df)
 
 
+@pytest.mark.slow
 def test_sigkill_anywhere_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     from octoftc.campaign.runner import run_chunk
 
-    spec = build_spec(healthy=HEALTHY, duration_s=0.3, after_s=0.1)
+    spec = build_spec(healthy=HEALTHY, duration_s=150.0, after_s=10.0)
     rows = run_chunk(spec.to_json(), list(range(spec.n_runs)))  # the uninterrupted sweep (no executor)
     reference = pa.Table.from_pylist(rows, schema=SCHEMA).to_pandas()
     out = tmp_path / "S"
     store = ResultStore(out)
 
-    # 1. SIGKILL to the process group while it flies (at least one chunk stored)
+    # 1. SIGKILL to the main process alone while it flies: its workers must follow it
     p = _start(out)
     pids = _watch(p, until=lambda: len(store.parts()) >= 1)
-    os.killpg(p.pid, signal.SIGKILL)
+    os.kill(p.pid, signal.SIGKILL)
     p.wait()
+    assert pids
     _no_orphans(pids)
     n1 = _readers_see_no_duplicates(out)
     assert 1 <= n1 < spec.n_runs
 
-    # 2. SIGKILL to the main process alone, between two chunks: its workers must follow it
-    p = _start(out, "--resume", failpoint="chunk-1")
-    pids = _watch(p)
-    assert p.returncode == -signal.SIGKILL and pids
+    # 2. SIGKILL to the whole process group, once one more chunk is stored
+    before = len(store.parts())
+    p = _start(out, "--resume")
+    pids = _watch(p, until=lambda: len(store.parts()) > before)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
     _no_orphans(pids)
-    assert _readers_see_no_duplicates(out) == n1 + 1
+    n2 = _readers_see_no_duplicates(out)
+    assert n1 < n2
 
     # 3. the main process killed in the merge: the merged file written, not yet in place
     p = _start(out, "--resume", failpoint="merge-written")
     pids = _watch(p)
-    assert p.returncode == -signal.SIGKILL
+    assert p.returncode == -signal.SIGKILL, p.stderr.read()
     _no_orphans(pids)
     assert _readers_see_no_duplicates(out) == spec.n_runs
     assert len(store.parts()) > 1  # still the parts: the merge never took effect

@@ -353,6 +353,12 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
             vname = getattr(base.vehicle, "name", base.vehicle)
             raise _bad("--healthy", label, f"has {len(base_w)} rotors but the vehicle '{vname}' has {n}")
     try:
+        from ..sim.budget import check_log_budget
+
+        check_log_budget(spec.base, 1)  # the runs log nothing (log_every = 0): only the step count
+    except ConfigError as exc:
+        raise _bad("--duration", duration_s, str(exc)) from None
+    try:
         spec.base  # noqa: B018
     except ConfigError as exc:
         raise ConfigError(f"invalid sweep: {exc}", field=exc.field, value=exc.value) from None
