@@ -262,3 +262,22 @@ def test_sigkill_anywhere_then_resume_equals_an_uninterrupted_sweep(tmp_path):
     assert [q.name for q in store.parts()] == ["part-all.parquet"]
     assert not [q.name for q in out.iterdir() if q.name.startswith(".")]
     assert bitwise_differences(load_results(out), reference) == []
+
+
+def test_part_write_error_is_an_output_error_and_leaves_no_temporary(tmp_path, monkeypatch):
+    import errno
+
+    import octoftc.campaign.store as store_mod
+    from octoftc.errors import OutputError
+
+    def full(table, where, **kw):
+        Path(where).write_bytes(b"PAR1 half")
+        raise OSError(errno.ENOSPC, "No space left on device", str(where))
+
+    monkeypatch.setattr(store_mod.pq, "write_table", full)
+    s = ResultStore(tmp_path / "S")
+    row = {k: None for k in SCHEMA.names} | {"run_index": 0}
+    with pytest.raises(OutputError, match="No space left") as e:
+        s.write_part([row])
+    assert "results.parquet" in str(e.value)
+    assert list((tmp_path / "S" / "results.parquet").iterdir()) == []

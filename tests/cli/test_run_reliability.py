@@ -251,3 +251,12 @@ def test_300_character_names_and_paths_exit_2(tmp_path, capsys, monkeypatch, arg
     rc, err = _run(args, capsys)
     assert rc == 2 and "error:" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_temporary_folder_of_a_killed_writer_is_removed(tmp_path, capsys):
+    out = tmp_path / "r"
+    dead = tmp_path / ".r.tmp-999999999-deadbeef"  # no such pid: its writer died (e.g. SIGKILL)
+    dead.mkdir()
+    (dead / "timeseries.nc").write_bytes(b"half")
+    assert _run(["run", "case1", "--out", str(out)] + SHORT, capsys)[0] == 0
+    assert not dead.exists() and _siblings(out) == []

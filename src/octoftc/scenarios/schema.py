@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import types
 import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -46,6 +47,9 @@ def safe_name(v: str) -> str:
     return v
 
 
+_UNIONS = (Union, types.UnionType)
+
+
 def _admits(ann, typ) -> bool:
     """Whether the annotation ``ann`` accepts a value of python type ``typ`` (bool or str) as such."""
     if ann is Any or ann is typ:
@@ -55,7 +59,7 @@ def _admits(ann, typ) -> bool:
         return _admits(typing.get_args(ann)[0], typ)
     if origin is Literal:
         return any(isinstance(a, typ) for a in typing.get_args(ann))
-    if origin in (Union, getattr(__import__("types"), "UnionType", Union)):
+    if origin in _UNIONS:
         return any(_admits(a, typ) for a in typing.get_args(ann))
     return False
 
@@ -64,7 +68,7 @@ def _is_number_type(ann) -> bool:
     origin = typing.get_origin(ann)
     if origin is Annotated:
         return _is_number_type(typing.get_args(ann)[0])
-    if origin in (Union, getattr(__import__("types"), "UnionType", Union)):
+    if origin in _UNIONS:
         return any(_is_number_type(a) for a in typing.get_args(ann) if a is not type(None))
     return ann in (int, float)
 
