@@ -87,10 +87,10 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
             changes["noise.enabled"] = False
         if changes:
             sc = sc.with_(**changes)
-        out = Path(out) if out is not None else Path("out") / sc.name
-        check_out_dir(out, overwrite=overwrite)
         check_budget(sc)
         check_design(sc)
+        out = Path(out) if out is not None else Path("out") / sc.name
+        check_out_dir(out, overwrite=overwrite)  # last: it creates the parent folder
     except ConfigError as exc:
         fail_invalid(exc)
     typer.echo(f"flying {sc.name} for {sc.duration_s:g} s at dt = {sc.dt_s:g} s (seed {sc.seed}) ...")
