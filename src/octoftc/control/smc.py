@@ -24,28 +24,31 @@ from .design import TABLE3, LoopDesign, design_loop
 from .inner import INNER_FORMS, inner_integrator_rate, inner_law
 from .outer import OUTER_FORMS, flatness_map, outer_law, outer_switching_function
 from .yaw import yaw_error, yaw_law
-from pydantic import BaseModel, ConfigDict
+from pydantic import ConfigDict, Strict
 from typing import Annotated
 
-_Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-_NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+from ..scenarios.stage_config import Float, NonNeg, Pos, StrictModel
+
+#: Range of the LQR weights: the design (Riccati equation) has no finite solution far beyond it.
+Q_MIN, Q_MAX = 1e-12, 1e12
+QWeight = Annotated[float, Strict(), Field(ge=Q_MIN, le=Q_MAX, allow_inf_nan=False)]
 
 
-class LoopGains(BaseModel):
+class LoopGains(StrictModel):
     """Q (diagonal), Phi = value * I (negative), rho, delta of one loop (Table 3)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-    Q: list[_Pos]
-    Phi: float = Field(..., lt=0.0, allow_inf_nan=False, description="Phi = value * I (must be negative: stable)")
-    rho: _NonNeg
-    delta: _Pos
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    Q: list[QWeight]
+    Phi: Float = Field(..., lt=0.0, description="Phi = value * I (must be negative: stable)")
+    rho: NonNeg
+    delta: Pos
 
 
-class YawGains(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-    Kp: _NonNeg = 4.0
-    Kd: _NonNeg = 4.0
-    Ki: _NonNeg = 0.1
+class YawGains(StrictModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    Kp: NonNeg = 4.0
+    Kd: NonNeg = 4.0
+    Ki: NonNeg = 0.1
 
 
 def _table3(loop: str) -> dict:

@@ -21,7 +21,7 @@ import numpy as np
 from .._numba import kernel
 from ..errors import ConfigError, ShapeError
 from .geometry import effectiveness_matrix
-from .vehicle import RPM_TO_RADPS, Vehicle
+from .vehicle import RPM_TO_RADPS, Vehicle, as_vehicle
 
 N_STATES = 12
 STATE_NAMES = ("phi", "theta", "psi", "U", "V", "W", "p", "q", "r", "x_e", "y_e", "z_e")
@@ -62,7 +62,7 @@ def _plant_params_cached(vehicle: Vehicle, geometry: str) -> PlantParams:
 
 def plant_params(vehicle: Vehicle, geometry: str = "ring") -> PlantParams:
     """Pack ``vehicle`` for the kernels; ``geometry`` selects B (``"ring"`` or ``"printed"``, E3)."""
-    return _plant_params_cached(vehicle, geometry)
+    return _plant_params_cached(as_vehicle(vehicle), geometry)
 
 
 @kernel
@@ -269,6 +269,7 @@ def state_derivative(state, rotor_speed_sq, vehicle: Vehicle, wind=None, effecti
     -------
     (12,) ndarray
     """
+    vehicle = as_vehicle(vehicle)
     n = vehicle.n_rotors
     x = _as_vector("state", state, N_STATES)
     u = _as_vector("rotor_speed_sq", rotor_speed_sq, n)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError, ShapeError
-from .vehicle import Vehicle
+from .vehicle import as_vehicle, Vehicle
 
 #: Rows of B_Omega.
 WRENCH_ROWS = ("F_z", "L", "M", "N")
@@ -69,6 +69,7 @@ def printed_effectiveness(vehicle: Vehicle) -> np.ndarray:
 
     Only defined for eight rotors, with l1 = l cos(22.5 deg), l2 = l sin(22.5 deg).
     """
+    vehicle = as_vehicle(vehicle)
     if vehicle.n_rotors != 8:
         raise ConfigError(f"the printed B_Omega of eq. (7) exists only for 8 rotors, vehicle has {vehicle.n_rotors}",
                           field="n_rotors", value=vehicle.n_rotors)
@@ -97,6 +98,7 @@ def effectiveness_matrix(vehicle: Vehicle, variant: str = "ring") -> np.ndarray:
         ``"ring"`` (default) builds B from the vehicle's arm, azimuths and spins (E3);
         ``"printed"`` returns the literal matrix of eq. (7) (8 rotors only).
     """
+    vehicle = as_vehicle(vehicle)
     if variant == "ring":
         return effectiveness_from_geometry(
             vehicle.arm_m,

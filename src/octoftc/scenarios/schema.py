@@ -8,22 +8,47 @@ bit for bit. The reference of every field is ``docs/scenarios.md``.
 
 from __future__ import annotations
 
+import math
+import re
 import tomllib
+import types
+import typing
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, Union
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, SerializeAsAny, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAsAny, Strict, ValidationError,
+                      ValidationInfo, field_validator, model_validator)
 
-from ..errors import ConfigError, config_error_from_pydantic
-from .stage_config import StageConfig
+from ..errors import ConfigError, config_error_from_pydantic, read_text_file
+from ..plant.vehicle import Vehicle
+from .stage_config import StageConfig, StrictModel
 
-Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Unit = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+#: Types of the scenario fields. Strict: a boolean is not a number, a string is not a
+#: number, a float is not an integer; and every float is finite.
+Float = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+Int = Annotated[int, Strict()]
+Bool = Annotated[bool, Strict()]
+Pos = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
+Unit = Annotated[float, Strict(), Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+
+#: Largest seed (it is stored as a signed 64-bit integer in the NetCDF and Parquet outputs).
+SEED_MAX = 2**63 - 1
+#: A scenario name becomes a folder name (``out/<name>``): letters, digits, '-', '_', '.',
+#: starting with a letter or digit, at most 100 characters.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
 
-class _Model(BaseModel):
+def safe_name(v: str) -> str:
+    """``v`` if it is a safe file name (:data:`NAME_PATTERN`), else ValueError saying why."""
+    if not isinstance(v, str) or not NAME_PATTERN.fullmatch(v):
+        raise ValueError("must be a safe file name: 1 to 100 letters, digits, '-', '_' or '.', starting with a "
+                         "letter or digit (no '/', no '..', no spaces)")
+    return v
+
+
+class _Model(StrictModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
@@ -70,14 +95,14 @@ class Telemetry(_Model):
 
 
 class Wind(_Model):
-    enabled: bool = True
+    enabled: Bool = True
     preset: str = "paper-indoor"
     altitude_m: Pos | None = None
     airspeed_mps: Pos | None = None
 
 
 class Noise(_Model):
-    enabled: bool = True
+    enabled: Bool = True
     variance: NonNeg | list[NonNeg] = Field(3e-7, description="per-state variance (one number or 12)")
 
     @field_validator("variance")
@@ -92,8 +117,8 @@ class Trajectory(_Model):
     """The guidance stage: climb and rose of eq. (103) (amplitude 0 = a hover at z_des)."""
 
     omega_radps: Pos = 0.1
-    z_des_m: Annotated[float, Field(allow_inf_nan=False)] = -10.0
-    psi_d_deg: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    z_des_m: Float = -10.0
+    psi_d_deg: Float = 0.0
     climb_s: NonNeg = 10.0
     ramp_s: NonNeg = 2.0
     amplitude_m: NonNeg = 1.0
@@ -119,7 +144,7 @@ def _stage_table(stage: str):
 
 
 class Limits(_Model):
-    tilt_max_deg: Annotated[float, Field(gt=0.0, lt=90.0)] = 60.0
+    tilt_max_deg: Annotated[float, Strict(), Field(gt=0.0, lt=90.0, allow_inf_nan=False)] = 60.0
     position_error_max_m: Pos = 10.0
     rotor_speed_max_rpm: Pos | None = Field(None, description="None = the vehicle's limit")
 
@@ -133,12 +158,13 @@ def _default(stage: str):
 class Scenario(_Model):
     name: str = "custom"
     description: str = ""
-    vehicle: str = "storm8"
+    vehicle: str | Vehicle = Field("storm8", description="preset name, path of a vehicle TOML file, or the vehicle "
+                                   "itself (an inline table, as in a written scenario.toml)")
     geometry: Literal["ring", "printed"] = "ring"
     duration_s: Pos = 65.0
-    dt_s: Annotated[float, Field(gt=0.0, le=0.05)] = 0.001
-    seed: Annotated[int, Field(ge=0)] = 1
-    log_every: Annotated[int, Field(ge=0)] = 1
+    dt_s: Annotated[float, Strict(), Field(gt=0.0, le=0.05, allow_inf_nan=False)] = 0.001
+    seed: Annotated[int, Strict(), Field(ge=0, le=SEED_MAX)] = 1
+    log_every: Annotated[int, Strict(), Field(ge=0)] = 1
     after_s: NonNeg | None = Field(None, description="metrics 'after the climb' start here; None = trajectory.climb_s")
     faults: Faults = Faults()
     fdi: SerializeAsAny[StageConfig] = Field(default_factory=lambda: _default("fdi"))
@@ -154,6 +180,22 @@ class Scenario(_Model):
     _check_controller = field_validator("controller", mode="before")(classmethod(_stage_table("controller")))
     _check_fdi = field_validator("fdi", mode="before")(classmethod(_stage_table("fdi")))
     _check_allocation = field_validator("allocation", mode="before")(classmethod(_stage_table("allocation")))
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, v):
+        return safe_name(v)
+
+    @field_validator("vehicle", mode="before")
+    @classmethod
+    def _vehicle_table(cls, v):
+        if isinstance(v, dict):  # an inline vehicle (ring shorthand allowed)
+            from ..plant.vehicle import _expand, make_vehicle
+
+            return make_vehicle(_expand(v), source="inline vehicle")
+        if isinstance(v, str) and (not v or len(v) > 4096 or "\0" in v):
+            raise ValueError("must be a preset name or the path of a vehicle .toml file")
+        return v
 
     @model_validator(mode="after")
     def _steps(self):
@@ -211,16 +253,59 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
 
 
 def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    A relative vehicle path in the file is taken relative to the file's folder (then to the
+    current folder, as before), so a scenario and its vehicle can be moved together.
+    """
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"scenario file '{p}' does not exist", field="scenario", value=str(p))
+    text = read_text_file(p, "scenario file", field="scenario")
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"scenario file '{p}': not valid TOML: {exc}") from None
+        raise ConfigError(f"scenario file '{p}': not valid TOML: {exc}", field="scenario", value=str(p)) from None
+    veh = data.get("vehicle")
+    if isinstance(veh, str) and (veh.endswith(".toml") or "/" in veh) and not Path(veh).is_absolute():
+        beside = p.parent / veh
+        try:
+            if beside.is_file() or not Path(veh).is_file():
+                data["vehicle"] = str(beside.resolve())
+        except OSError:
+            pass
     return parse_scenario(data, source=f"scenario file '{p}'")
 
 
+def vehicle_of(sc: Scenario) -> Vehicle:
+    """The :class:`~octoftc.plant.vehicle.Vehicle` a scenario flies (loaded if named)."""
+    from ..plant.vehicle import load_vehicle
+
+    return load_vehicle(sc.vehicle)
+
+
+def resolved_scenario(sc: Scenario) -> Scenario:
+    """``sc`` with its vehicle embedded (its full contents instead of a name or path), so
+    that it no longer depends on any file: what ``scenario.toml`` and ``sweep.json`` store."""
+    if isinstance(sc.vehicle, Vehicle):
+        return sc
+    return sc.model_copy(update={"vehicle": vehicle_of(sc)})
+
+
+def scenario_dict(sc: Scenario) -> dict:
+    """The resolved scenario as plain data (TOML/JSON types; vehicle embedded, None omitted)."""
+    import json
+
+    return json.loads(resolved_scenario(sc).model_dump_json(exclude_none=True))
+
+
+def scenario_digest(sc: Scenario) -> str:
+    """SHA-256 (hex, 16 digits) of the resolved scenario, vehicle contents included."""
+    import hashlib
+    import json
+
+    return hashlib.sha256(json.dumps(scenario_dict(sc), sort_keys=True).encode()).hexdigest()[:16]
+
+
 def scenario_to_toml(sc: Scenario) -> str:
-    data = sc.model_dump(exclude_none=True)
-    return tomli_w.dumps(data)
+    """The fully resolved scenario as TOML, with the vehicle's contents as a ``[vehicle]``
+    table: the file depends on nothing else, so it repeats the run from any folder."""
+    return tomli_w.dumps(scenario_dict(sc))

@@ -28,12 +28,11 @@ from ..plant.vehicle import Vehicle, load_vehicle
 from ..scenarios.schema import Scenario
 from ..scenarios.trajectory import TrajParams
 from . import loop as L
+from .budget import check_log_budget, log_rows
 from . import records as R
 from .contracts import new_controller_output, new_measured, new_report
 from .registry import allocator_reset, controller_reset, fdi_reset, kind_module
 
-#: Largest log a run may preallocate [bytes]; beyond it the scenario is refused (exit 2).
-LOG_BUDGET_BYTES = 4 * 2**30
 
 
 @lru_cache(maxsize=64)
@@ -86,20 +85,6 @@ def _mode_hint(sc: Scenario, veh: Vehicle, B: np.ndarray, F: L.FaultParams):
     return w, m
 
 
-def _check_log_budget(sc: Scenario, n_total: int, n_channels: int) -> int:
-    if sc.log_every <= 0:
-        return 0
-    n_log = (n_total + sc.log_every - 1) // sc.log_every
-    need = n_log * n_channels * 8
-    if need > LOG_BUDGET_BYTES:
-        fit = math.ceil(n_total * n_channels * 8 / LOG_BUDGET_BYTES)
-        raise ConfigError(
-            f"field 'log_every' = {sc.log_every}: the log of {sc.duration_s:g} s at dt = {sc.dt_s:g} s would need "
-            f"{need / 2**30:.1f} GiB (limit {LOG_BUDGET_BYTES / 2**30:g} GiB); use log_every >= {fit} or 0 (no log)",
-            field="log_every", value=sc.log_every)
-    return n_log
-
-
 @dataclass
 class Prepared:
     """Everything built from a scenario before the flight (no randomness drawn)."""
@@ -148,7 +133,8 @@ def prepare(sc: Scenario) -> Prepared:
         fp = fm.build(sc.fdi, veh, sc.dt_s, B)
     ap = am.build(sc.allocation, veh, sc.dt_s, B)
     n_channels = len(R.log_channels(n))
-    n_log = _check_log_budget(sc, n_total, n_channels)
+    check_log_budget(sc, n_channels)
+    n_log = log_rows(n_total, sc.log_every)
     return Prepared(sc, veh, lp, cp, fp, ap, (cm, fm, am), spec, n_channels, n_log)
 
 
