@@ -31,7 +31,7 @@ def fail_invalid(exc: Exception) -> None:
 
 
 def _register() -> None:
-    from . import animate, run, sweep, wind  # noqa: F401  (each module registers its commands on `app`)
+    from . import animate, run, sweep, sweep_report, wind  # noqa: F401  (each module registers its commands on `app`)
 
 
 def main(argv: list[str] | None = None) -> int:
