@@ -527,7 +527,8 @@ def write_sweep_report(sweep_dir: str | Path, out: str | Path | None = None, *, 
 
     d = Path(sweep_dir)
     if not d.exists():
-        raise ConfigError(f"sweep folder '{d}' does not exist (give the --out folder of `octoftc sweep`)",
+        raise ConfigError(f"invalid sweep-report argument DIR = '{d}': the folder does not exist (give the --out "
+                          "folder of `octoftc sweep`)",
                           field="DIR", value=str(d))
     df = load_results(d)
     man = ResultStore(d if d.name != "results.parquet" else d.parent).read_manifest()
