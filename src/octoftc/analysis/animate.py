@@ -186,12 +186,26 @@ class FlightRenderer:
         self.t_title = self.fig.text(0.01, 0.985, title, fontsize=fs + 2, va="top", ha="left", weight="bold")
         self.t_time = self.fig.text(0.01, 0.93, "", fontsize=fs + 1, va="top", ha="left", family="monospace",
                                     animated=ani)
-        self.t_side = self.fig.text(0.765, 0.93, "", fontsize=fs - 0.5, va="top", ha="left", family="monospace",
+        # the rotor table (w, FDI) changes rarely: it is static, and the background is redrawn
+        # when its text changes; the speeds go to a bar inset, the numbers below it
+        self.t_table = self.fig.text(0.765, 0.93, "", fontsize=fs - 0.5, va="top", ha="left", family="monospace")
+        self._table_text = None
+        self.ax_bars = self.fig.add_axes((0.80, 0.335, 0.18, 0.13))
+        self.ax_bars.set_ylim(0.0, self.speed_max)
+        self.ax_bars.set_xlim(0.4, n + 0.6)
+        self.ax_bars.set_xticks(range(1, n + 1), [str(i + 1) for i in range(n)], fontsize=fs - 1.5)
+        self.ax_bars.tick_params(axis="y", labelsize=fs - 1.5, pad=1)
+        self.ax_bars.tick_params(axis="x", pad=1, length=0)
+        self.ax_bars.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(2))
+        self.ax_bars.set_title("rotor speed [rpm]", fontsize=fs - 1, pad=2)
+        self.bars = list(self.ax_bars.bar(np.arange(1, n + 1), np.zeros(n), width=0.7, animated=ani,
+                                          edgecolor="#222222", linewidth=0.5))
+        self.t_side = self.fig.text(0.765, 0.27, "", fontsize=fs - 0.5, va="top", ha="left", family="monospace",
                                     animated=ani)
-        self.fig.text(0.765, 0.03, "disc colour: rotor speed\n"
+        self.fig.text(0.765, 0.015, "disc colour: rotor speed\n"
                       f"0 .. {self.speed_max:.0f} rpm (plasma)\n"
                       "green: thrust w b Omega^2\n(1 arm = m g / 2)\nred X: failed (stopped)\n"
-                      "orange rim: partial w\nblack tick: body x", fontsize=fs - 1, va="bottom", ha="left")
+                      "orange rim: partial w\nblack tick: body x", fontsize=fs - 1.5, va="bottom", ha="left")
         # static bounds
         if bounds is not None:
             self._set_box(bounds)
@@ -339,15 +353,23 @@ class FlightRenderer:
         if mode_s:
             top.append(f"mode: {mode_s}")
         self.t_time.set_text("   ".join(top))
-        side = ["rotor  w   FDI   rpm"]
+        table = ["rotor  w    FDI"]
         for i in range(n):
             rep = "  - " if fdi is None else f"{float(fdi[i]):4.2f}"
-            side.append(f"{i + 1:>3d}  {w[i]:4.2f} {rep} {om[i]:5.0f}")
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(x[0]) * math.cos(x[1])))))
-        side += ["", f"alt  {-pos[2]:6.2f} m", f"tilt {tilt:6.2f} deg", f"r    {math.degrees(x[8]):6.0f} deg/s"]
+            table.append(f"{i + 1:>3d}   {w[i]:4.2f} {rep}")
         if text:
-            side += ["", *text.splitlines()]
-        self.t_side.set_text("\n".join(side))
+            table += ["", *text.splitlines()]
+        table = "\n".join(table)
+        if table != self._table_text:
+            self._table_text = table
+            self.t_table.set_text(table)
+            self._background = None
+        for i, bar in enumerate(self.bars):
+            frac = min(max(om[i] / self.speed_max, 0.0), 1.0)
+            bar.set_height(min(om[i], self.speed_max))
+            bar.set_facecolor(_FAILED if failed[i] else self._cmap(frac))
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(x[0]) * math.cos(x[1])))))
+        self.t_side.set_text(f"alt  {-pos[2]:6.2f} m\ntilt {tilt:6.2f} deg\nr    {math.degrees(x[8]):6.0f} deg/s")
         return self._draw()
 
     def _dynamic(self):
@@ -365,6 +387,8 @@ class FlightRenderer:
             if hasattr(a, "do_3d_projection"):
                 a.do_3d_projection()
             ax.draw_artist(a)
+        for bar in self.bars:
+            self.ax_bars.draw_artist(bar)
         self.fig.draw_artist(self.t_time)
         self.fig.draw_artist(self.t_side)
         buf = np.asarray(self.canvas.buffer_rgba())
@@ -610,6 +634,9 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
             writer.close()
         ren.close()
     if gif_frames:
-        gif_frames[0].save(out, save_all=True, append_images=gif_frames[1:], duration=round(1000.0 / fps), loop=0,
+        # GIF delays are whole centiseconds: alternate them so that the average rate is fps
+        edges = np.round(np.arange(len(gif_frames) + 1) * (100.0 / fps)) * 10
+        durations = [int(max(d, 10)) for d in np.diff(edges)]
+        gif_frames[0].save(out, save_all=True, append_images=gif_frames[1:], duration=durations, loop=0,
                            optimize=True, disposal=1)
     return out
