@@ -20,6 +20,8 @@ import pytest
 
 pytest.importorskip("plotly")
 
+from octoftc.campaign.plots import CATEGORIES  # noqa: E402
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 
 #: Injected first into <head>: records window errors, unhandled rejections and console.error;
@@ -36,10 +38,18 @@ window.addEventListener('load', function () { setTimeout(function () {
   b.setAttribute('data-main-svg', String(document.querySelectorAll('.main-svg').length));
   b.setAttribute('data-plots', String(document.querySelectorAll('.js-plotly-plot').length));
   try {
-    if (window.__filter) { window.octoftcReport.applyFilter(window.__filter[0], window.__filter[1]); }
     b.setAttribute('data-count', document.getElementById('filter-count').textContent);
-    var d = document.getElementById('distribution').data;
-    b.setAttribute('data-rms-n', String(d[0].y.length));
+    if (window.__filter) {
+      window.octoftcReport.applyFilter(window.__filter[0], window.__filter[1]);
+      b.setAttribute('data-count-filtered', document.getElementById('filter-count').textContent);
+      b.setAttribute('data-rms-n', String(document.getElementById('distribution').data[0].y.length));
+    }
+    var m = document.getElementById('survivability');
+    for (var c = 0; c < m.data.length; c++) {
+      if (m.data[c].meta === 'hover') { Plotly.Fx.hover(m, [{curveNumber: c, pointNumber: 0}]); break; }
+    }
+    var h = document.querySelectorAll('.hoverlayer .hovertext');
+    b.setAttribute('data-hover', h.length ? h[0].textContent : '');
   } catch (e) { window.__errs.push('probe: ' + e.message); }
   b.setAttribute('data-errors', JSON.stringify(window.__errs));
 }, 300); });
@@ -97,17 +107,23 @@ def test_probe_catches_console_errors(tmp_path):
 
 def test_report_renders_without_console_errors(report, tmp_path):
     page, df = report
-    attrs, uncaught = _probe(page)
+    attrs, uncaught = _probe(page, ["effectiveness_level", 0.6])
     assert json.loads(attrs["errors"]) == [], attrs["errors"]
     assert uncaught == ""
     assert int(attrs["plots"]) == 2 and int(attrs["main-svg"]) >= 2  # plotly drew both figures
     assert attrs["count"] == f"{len(df)} of {len(df)} runs shown"
+    # hovering a ring shows its tooltip (the first set of the first category present)
+    from octoftc.campaign.report_html import set_summaries
+
+    sets = set_summaries(df)
+    first_cat = next(k for k, _, _ in CATEGORIES if any(r["category"] == k for r in sets))
+    rec = next(r for r in sets if r["category"] == first_cat)
+    assert attrs["hover"].startswith(f"set {rec['set']}"), attrs["hover"]
+    assert f"mode: {rec['mode_predicted']}" in attrs["hover"] and "largest tilt:" in attrs["hover"]
     # a filter applied by the page script (as the dropdown does) shows the matching runs only
-    attrs2, _ = _probe(page, ["effectiveness_level", 0.6])
     sel = df[df["effectiveness_level"] == 0.6]
-    assert json.loads(attrs2["errors"]) == []
-    assert attrs2["count"] == f"{len(sel)} of {len(df)} runs shown"
-    assert int(attrs2["rms-n"]) == int((sel["completed"] & sel["position_rms_error_m"].notna()).sum())
+    assert attrs["count-filtered"] == f"{len(sel)} of {len(df)} runs shown"
+    assert int(attrs["rms-n"]) == int((sel["completed"] & sel["position_rms_error_m"].notna()).sum())
     # screenshot
     shots = Path(os.environ.get("OCTOFTC_SCREENSHOT_DIR", tmp_path))
     shots.mkdir(parents=True, exist_ok=True)

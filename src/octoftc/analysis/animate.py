@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
+from matplotlib import __version__ as _mpl_version
 
 from ..errors import ConfigError, ShapeError
 
@@ -41,6 +42,10 @@ _FLOWN = "#1f77b4"
 _DESIRED = "#7f7f7f"
 _THRUST = "#2ca02c"
 _DISC_POINTS = 20
+#: Clip 3-D lines to the view box (matplotlib >= 3.10; older versions draw them unclipped).
+_CLIP = {"axlim_clip": True} if tuple(int(p) for p in _mpl_version.split(".")[:2]) >= (3, 10) else {}
+#: Largest GIF (Pillow keeps every frame in memory: about 0.3 MB each at 640x480).
+GIF_MAX_FRAMES = 900
 
 
 class RotorGeometry(NamedTuple):
@@ -125,7 +130,6 @@ class FlightRenderer:
         import matplotlib
         import matplotlib.ticker
 
-        matplotlib.use("Agg", force=False)
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
         from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
@@ -164,11 +168,11 @@ class FlightRenderer:
         if desired_full is not None:
             d = _enu(np.asarray(desired_full, float))
             (self.desired_full,) = ax.plot(d[:, 0], d[:, 1], d[:, 2], "--", color=_DESIRED, lw=0.8, alpha=0.6,
-                                           label="desired", axlim_clip=True)
-        (self.l_desired,) = ax.plot([], [], [], "--", color=_DESIRED, lw=1.2, animated=ani, axlim_clip=True)
+                                           label="desired", **_CLIP)
+        (self.l_desired,) = ax.plot([], [], [], "--", color=_DESIRED, lw=1.2, animated=ani, **_CLIP)
         (self.l_flown,) = ax.plot([], [], [], "-", color=_FLOWN, lw=1.4, animated=ani, label="flown",
-                                  axlim_clip=True)
-        (self.l_shadow,) = ax.plot([], [], [], "-", color="#bbbbbb", lw=1.0, animated=ani, axlim_clip=True)
+                                  **_CLIP)
+        (self.l_shadow,) = ax.plot([], [], [], "-", color="#bbbbbb", lw=1.0, animated=ani, **_CLIP)
         (self.p_desired,) = ax.plot([], [], [], "o", color=_DESIRED, ms=4, mfc="none", animated=ani)
         self.arms = Line3DCollection([], colors=_ARM, linewidths=2.0, animated=ani)
         ax.add_collection3d(self.arms, autolim=False)
@@ -577,6 +581,10 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
     _check("--to", t_to, math.isfinite(b) and a < b <= t1 + 1e-9,
            f"must be a time in ({a:g}, {t1:g}] s (after --from, within the logged span)")
     idx = frame_indices(t, fps, speed, a, b)
+    if suffix == ".gif" and len(idx) > GIF_MAX_FRAMES:
+        raise ConfigError(f"invalid animate option --out = '{out}': a GIF of {len(idx)} frames is too large (at most "
+                          f"{GIF_MAX_FRAMES}); write an .mp4, or shorten it with --from/--to, --fps or --speed",
+                          field="--out", value=str(out))
     i0 = int(np.searchsorted(t, a - 1e-9))
     i1 = int(idx[-1])
     sel = slice(i0, i1 + 1)
