@@ -208,7 +208,7 @@ class FlightRenderer:
                                     animated=ani)
         self.fig.text(0.765, 0.015, "disc colour: rotor speed\n"
                       f"0 .. {self.speed_max:.0f} rpm (plasma)\n"
-                      "green: thrust w b Omega^2\n(1 arm = m g / 2)\nred X: failed (stopped)\n"
+                      "green: thrust w b Omega^2\n(1 arm = m g / 4)\nred X: failed (stopped)\n"
                       "orange rim: partial w\nblack tick: body x", fontsize=fs - 1.5, va="bottom", ha="left")
         # static bounds
         if bounds is not None:
@@ -224,8 +224,9 @@ class FlightRenderer:
         self._blade = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]) * (0.45 * self.geo.arm_m)
         x_len = 0.28 * self.geo.arm_m
         self._cross = np.array([[[x_len, x_len, 0], [-x_len, -x_len, 0]], [[x_len, -x_len, 0], [-x_len, x_len, 0]]])
-        # thrust arrow: one arm length = half the weight (two rotors carrying the vehicle)
-        self._thrust_scale = self.geo.arm_m / max(0.5 * self.geo.weight_N, 1e-12)
+        # thrust arrow: one arm length = a quarter of the weight (an octorotor hover: half an arm
+        # per rotor; a two-rotor hover: two arms per rotor)
+        self._thrust_scale = self.geo.arm_m / max(0.25 * self.geo.weight_N, 1e-12)
 
     # -- view box ---------------------------------------------------------------------
     def _set_box(self, bounds) -> None:
@@ -312,7 +313,7 @@ class FlightRenderer:
         self.discs.set_facecolor(faces if faces else "none")
         self.discs.set_edgecolor(edges if edges else "none")
         self.marks.set_segments(marks)
-        # thrust arrows along body -z: w b Omega^2 (one arm length = m g / 2)
+        # thrust arrows along body -z: w b Omega^2 (one arm length = m g / 4)
         up_b = Rt @ np.array([0.0, 0.0, -1.0])
         arrows = []
         for i in range(n):
@@ -323,7 +324,7 @@ class FlightRenderer:
             tip = rot[i] + up_b * L
             side = Rt @ np.array([-math.sin(math.radians(geo.azimuth_deg[i])),
                                   math.cos(math.radians(geo.azimuth_deg[i])), 0.0])
-            h = min(0.25 * L, 0.3 * geo.arm_m)
+            h = min(0.3 * L, 0.25 * geo.arm_m)
             arrows.append(_enu(np.stack([rot[i], tip])))
             arrows.append(_enu(np.stack([tip, tip - up_b * h + side * 0.5 * h])))
             arrows.append(_enu(np.stack([tip, tip - up_b * h - side * 0.5 * h])))
@@ -502,6 +503,26 @@ def load_run(run_dir: str | Path) -> RunData:
                    vehicle=veh, scenario=sc, metrics=metrics)
 
 
+def _gif_palette(first, cmap, n_adaptive: int = 72):
+    """One palette for every GIF frame: the marker colours (so that the few red, green and
+    orange pixels are not merged away), a ramp of the disc colour map and the colours of the
+    first frame."""
+    from PIL import Image
+
+    from matplotlib.colors import to_rgb
+
+    keys = [to_rgb(c) for c in (_FAILED, _PARTIAL, _ARM, _FLOWN, _DESIRED, _THRUST, "#000000", "#ffffff",
+                                "#bbbbbb", "#b35900")]
+    keys += [cmap(v)[:3] for v in np.linspace(0.0, 1.0, 24)]
+    rgb = [int(round(255 * c)) for col in keys for c in col]
+    ad = first.quantize(colors=n_adaptive, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    rgb += ad.getpalette()[: 3 * n_adaptive]
+    rgb += [0] * (768 - len(rgb))
+    pal = Image.new("P", (1, 1))
+    pal.putpalette(rgb[:768])
+    return pal
+
+
 def frame_indices(t: np.ndarray, fps: float, speed: float, t_from: float, t_to: float) -> np.ndarray:
     """Log rows shown by each video frame: frame k shows the last sample at or before
     t_from + k * speed / fps, for t_from + k * speed / fps <= t_to."""
@@ -612,6 +633,7 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
     total = len(idx)
     writer = None
     gif_frames = []
+    palette = None
     if suffix == ".mp4":
         writer = imageio_ffmpeg.write_frames(str(out), ren.size, fps=float(fps), codec="libx264", quality=7,
                                              pix_fmt_out="yuv420p", macro_block_size=1,
@@ -633,8 +655,10 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
             if writer is not None:
                 writer.send(frame.tobytes())
             else:
-                gif_frames.append(Image.fromarray(frame).quantize(colors=64, method=Image.Quantize.MEDIANCUT,
-                                                                  dither=Image.Dither.NONE))
+                im = Image.fromarray(frame)
+                if palette is None:
+                    palette = _gif_palette(im, ren._cmap)
+                gif_frames.append(im.quantize(palette=palette, dither=Image.Dither.NONE))
             if progress is not None:
                 progress(k + 1, total)
     finally:
