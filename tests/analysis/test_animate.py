@@ -153,6 +153,11 @@ def test_animate_run_writes_every_frame(run_dir, tmp_path, suffix):
         im = Image.open(out)
         assert im.n_frames == expected and im.size == (640, 480)
         assert im.info["duration"] == 100
+        im.seek(expected - 1)  # t = 1.2 s, after the onset: failed rotors red, thrust arrows green
+        last = np.asarray(im.convert("RGB"))
+        assert _count(last, RED) > 5 and _count(last, GREEN) > 5
+        im.seek(0)  # t = 0.2 s, before the onset: nothing failed
+        assert _count(np.asarray(im.convert("RGB")), RED) < 5
     else:
         import imageio_ffmpeg
 
