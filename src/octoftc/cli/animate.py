@@ -14,19 +14,20 @@ from . import app, fail_invalid
 @app.command()
 def animate(
     run_dir: Path = typer.Argument(..., help="folder written by `octoftc run` (timeseries.nc, scenario.toml)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="flight.mp4 (H.264) or flight.gif [default: "
-                                       "RUN_DIR/flight.mp4]"),
+    out: Optional[Path] = typer.Option(None, "--out", help="flight.mp4 (H.264) or flight.gif (default: "
+                                       "RUN_DIR/flight.mp4)"),
     fps: float = typer.Option(30.0, "--fps", help="video frames per second (1..120)"),
     speed: float = typer.Option(1.0, "--speed", help="simulated seconds per video second (2 = twice as fast)"),
-    t_from: Optional[float] = typer.Option(None, "--from", help="start time [s] [default: the start of the log]"),
-    t_to: Optional[float] = typer.Option(None, "--to", help="end time [s] [default: the end of the log]"),
+    t_from: Optional[float] = typer.Option(None, "--from", help="start time, s (default: the start of the log)"),
+    t_to: Optional[float] = typer.Option(None, "--to", help="end time, s (default: the end of the log)"),
     follow: bool = typer.Option(False, "--follow", help="the view follows the vehicle (a cube of 4 arm lengths) "
                                 "instead of a fixed box around the window's path"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
 ) -> None:
-    """Draw the vehicle in 3-D (arms, rotor discs shaded by speed, failed rotors stopped and
-    marked, thrust arrows), the desired and flown path, and the time, mode and FDI report.
+    """Animate a run folder as an MP4 or GIF (vehicle in 3-D, paths, mode and FDI report).
 
+    Draws the arms, the rotor discs shaded by speed, the failed rotors stopped and marked, the
+    thrust arrows, the desired and the flown path, and the time, mode and FDI report.
     Renders headless (matplotlib Agg); needs the `anim` extra (imageio-ffmpeg, Pillow).
     Exit code 2 on a bad option (the message names it)."""
     import time

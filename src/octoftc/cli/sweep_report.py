@@ -14,12 +14,14 @@ from . import app, fail_invalid
 @app.command("sweep-report")
 def sweep_report(
     directory: Path = typer.Argument(..., help="a sweep's output folder (--out of `octoftc sweep`)"),
-    out: Optional[Path] = typer.Option(None, "--out", help="the HTML file [default: DIR/report.html]"),
+    out: Optional[Path] = typer.Option(None, "--out", help="the HTML file (default: DIR/report.html)"),
     cdn: bool = typer.Option(False, "--cdn", help="link plotly.js from its CDN (smaller file, needs the network) "
                              "instead of embedding it"),
 ) -> None:
-    """One self-contained HTML page (plotly): the survivability map with a tooltip per set,
-    the error distributions by set size with filters, and the command that reflies each set.
+    """Write a sweep's interactive report: one self-contained HTML file (plotly).
+
+    The survivability map with a tooltip per set, the error distributions by set size with
+    filters, and the command that reflies each set.
 
     Needs the `report` extra (plotly). Works offline unless --cdn."""
     from ..campaign.report_html import write_sweep_report
