@@ -263,7 +263,6 @@ def survivability_figure(sets: list[dict], azimuth_deg, spin, ncol: int = 14):
         yaxis=dict(visible=False, range=[y_end - 0.2, 1.2], scaleanchor="x", scaleratio=1),
         legend=dict(orientation="h", yanchor="bottom", y=1.0, x=0.0, font=dict(size=11)),
         plot_bgcolor="#ffffff", paper_bgcolor="#ffffff", hovermode="closest")
-    fig.layout.meta = {"width_units": width_units}
     return fig
 
 
