@@ -1,0 +1,2 @@
+"""Allocator stages (``allocation.kind``) of the baselines: ``seqdesat`` (PX4) and ``wls``
+(Paparazzi). Each module follows the allocator contract of :mod:`octoftc.sim.contracts`."""

@@ -1,0 +1,418 @@
+"""The PX4 multicopter cascade as a controller stage (``controller.kind = "px4"``).
+
+Learned from PX4-Autopilot (BSD-3), written anew:
+
+* ``src/modules/mc_pos_control/PositionControl/PositionControl.cpp``: position P, velocity
+  PID to an acceleration, acceleration to a thrust vector, thrust limits and the two
+  anti-windups (vertical: freeze; horizontal: tracking, Rundqwist 1990);
+* ``src/lib/mathlib/math/ControlMath`` ``bodyzToAttitude`` / ``limitTilt``;
+* ``src/modules/mc_att_control/AttitudeControl/AttitudeControl.cpp``: quaternion P law,
+  tilt first, yaw by ``MC_YAW_WEIGHT`` (see :mod:`.attitude`);
+* ``src/lib/rate_control/rate_control.cpp``: rate PID with D on the measured (filtered)
+  angular acceleration, the I-factor, integrator limits and the allocator-saturation
+  anti-windup.
+
+Units. PX4's position loop is already in accelerations (``MPC_*_ACC`` gains) and is used
+as is; its hover thrust is m g (the vehicle's mass is known). The rate loop's output is a
+*physical* torque [N m]: PX4's normalised rate gains are converted by :func:`px4_gains`.
+
+Anti-windup on allocator saturation. PX4 sets per-axis saturation flags from the
+unallocated torque (demand minus ``effectiveness * actuator_sp``). Here the controller
+forms the same quantity itself, one step late, from the contract's own inputs: the
+allocated wrench of the previous step is ``B W_rep u_last`` (``meas.u_last`` are the
+commands the allocator sent, ``report.w`` the reported effectiveness) and the previous
+demand is kept in ``State.wrench_prev``. Axis i is saturated positive when
+``wrench_prev[i] - allocated[i] > sat_tol * kappa[i]`` (negative for ``< -...``); then
+the rate integrator of that axis only integrates errors that reduce the demand. No
+wiring between the controller's and the allocator's states is needed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..._numba import kernel
+from ...errors import ConfigError, ShapeError
+from ...plant.geometry import effectiveness_from_geometry
+from ..lowpass import lowpass2_set, lowpass2_step
+from .attitude import attitude_rate_setpoint, q_between, q_dcm_z, q_from_body_z, q_from_euler, q_to_euler, qmul
+
+DEG = math.pi / 180.0
+
+
+class Config(BaseModel):
+    """PX4 parameters (names and defaults of PX4 v1.15 parameter reference) and the few
+    octoftc additions (lower case). Angles in degrees where PX4 uses degrees."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    MPC_XY_P: float = Field(0.95, ge=0.0)
+    MPC_Z_P: float = Field(1.0, ge=0.0)
+    MPC_XY_VEL_P_ACC: float = Field(1.8, ge=0.0)
+    MPC_XY_VEL_I_ACC: float = Field(0.4, ge=0.0)
+    MPC_XY_VEL_D_ACC: float = Field(0.2, ge=0.0)
+    MPC_Z_VEL_P_ACC: float = Field(4.0, ge=0.0)
+    MPC_Z_VEL_I_ACC: float = Field(2.0, ge=0.0)
+    MPC_Z_VEL_D_ACC: float = Field(0.0, ge=0.0)
+    MPC_XY_VEL_MAX: float = Field(12.0, gt=0.0)
+    MPC_Z_VEL_MAX_UP: float = Field(3.0, gt=0.0)
+    MPC_Z_VEL_MAX_DN: float = Field(1.5, gt=0.0)
+    MPC_TILTMAX_AIR: float = Field(45.0, gt=0.0, le=89.0)
+    MPC_THR_MIN: float = Field(0.12, ge=0.0, lt=1.0)
+    MPC_THR_MAX: float = Field(1.0, gt=0.0, le=1.0)
+    MPC_VELD_LP: float = Field(5.0, gt=0.0)
+    MC_ROLL_P: float = Field(6.5, ge=0.0)
+    MC_PITCH_P: float = Field(6.5, ge=0.0)
+    MC_YAW_P: float = Field(2.8, ge=0.0)
+    MC_YAW_WEIGHT: float = Field(0.4, ge=0.0, le=1.0)
+    MC_ROLLRATE_MAX: float = Field(220.0, gt=0.0)
+    MC_PITCHRATE_MAX: float = Field(220.0, gt=0.0)
+    MC_YAWRATE_MAX: float = Field(200.0, gt=0.0)
+    MC_ROLLRATE_P: float = Field(0.15, ge=0.0)
+    MC_ROLLRATE_I: float = Field(0.2, ge=0.0)
+    MC_ROLLRATE_D: float = Field(0.003, ge=0.0)
+    MC_ROLLRATE_K: float = Field(1.0, gt=0.0)
+    MC_RR_INT_LIM: float = Field(0.30, ge=0.0)
+    MC_PITCHRATE_P: float = Field(0.15, ge=0.0)
+    MC_PITCHRATE_I: float = Field(0.2, ge=0.0)
+    MC_PITCHRATE_D: float = Field(0.003, ge=0.0)
+    MC_PITCHRATE_K: float = Field(1.0, gt=0.0)
+    MC_PR_INT_LIM: float = Field(0.30, ge=0.0)
+    MC_YAWRATE_P: float = Field(0.2, ge=0.0)
+    MC_YAWRATE_I: float = Field(0.1, ge=0.0)
+    MC_YAWRATE_D: float = Field(0.0, ge=0.0)
+    MC_YAWRATE_K: float = Field(1.0, gt=0.0)
+    MC_YR_INT_LIM: float = Field(0.30, ge=0.0)
+    IMU_DGYRO_CUTOFF: float = Field(30.0, gt=0.0)
+    # octoftc additions
+    gain_rule: str = Field("inertia", pattern="^(inertia|normalised)$")
+    thrust_to_weight: float = Field(2.0, gt=1.0)
+    sat_tol: float = Field(1e-3, gt=0.0)
+
+
+class Params(NamedTuple):
+    mass: float
+    g: float
+    k_pos: np.ndarray  # (3,) 1/s
+    k_vel_p: np.ndarray  # (3,) 1/s
+    k_vel_i: np.ndarray  # (3,) 1/s^2
+    k_vel_d: np.ndarray  # (3,) -
+    vel_max_xy: float
+    vel_up: float
+    vel_dn: float
+    tilt_max: float  # rad
+    thr_min: float  # N (collective)
+    thr_max: float  # N
+    veld_wc: float  # rad/s, first-order cut-off of the velocity derivative
+    k_att: np.ndarray  # (3,) 1/s
+    yaw_w: float
+    rate_lim: np.ndarray  # (3,) rad/s
+    k_rate_p: np.ndarray  # (3,) N m / (rad/s)
+    k_rate_i: np.ndarray  # (3,) N m / rad
+    k_rate_d: np.ndarray  # (3,) N m / (rad/s^2)
+    int_lim: np.ndarray  # (3,) N m
+    kappa: np.ndarray  # (3,) N m, torque of one PX4 normalised unit (saturation tolerance scale)
+    dgyro_wn: float  # rad/s
+    sat_tol: float
+    B: np.ndarray  # (4, n)
+
+
+class State(NamedTuple):
+    vel_int: np.ndarray  # (3,) m/s^2
+    rate_int: np.ndarray  # (3,) N m
+    vel_prev: np.ndarray  # (3,) m/s
+    vel_dot: np.ndarray  # (3,) m/s^2 (filtered)
+    om_f: np.ndarray  # (3,) filtered body rates
+    om_fd: np.ndarray  # (3,) their derivative (angular acceleration) [rad/s^2]
+    wrench_prev: np.ndarray  # (4,) demand of the previous step
+    started: np.ndarray  # (1,) int64
+    q: np.ndarray  # (4,) scratch
+    qd: np.ndarray  # (4,) scratch
+    rate_sp: np.ndarray  # (3,) scratch
+    om: np.ndarray  # (3,) scratch
+
+
+# --- gain design -----------------------------------------------------------------
+#: PX4's SITL reference airframe (Gazebo ``x500``): mass [kg], inertia [kg m^2], rotor
+#: positions (+-0.174 m, +-0.174 m), max rotor thrust 8.54858e-6 * 1000^2 N, moment ratio
+#: 0.016 m. PX4's default rate gains are tuned for airframes of this class.
+X500 = dict(mass_kg=2.0, inertia_kgm2=(0.021667, 0.021667, 0.040), arm_m=0.174 * math.sqrt(2.0),
+            azimuth_deg=(45.0, -135.0, -45.0, 135.0), spin=(1, 1, -1, -1), thrust_max_N=8.54858,
+            moment_ratio_m=0.016)
+
+
+def px4_torque_unit(E: np.ndarray) -> np.ndarray:
+    """Torque [N m] of one PX4 normalised unit on roll, pitch, yaw for the effectiveness E.
+
+    PX4 normalises the mix M = E^+ (``ControlAllocationPseudoInverse::
+    updateControlAllocationMatrixScale``): roll and pitch columns share
+    s_rp = sqrt(max(|M_L|^2, |M_M|^2) / (n/2)); yaw uses s_N = max_i M_N,i. A normalised
+    command c then asks for the physical torque c / s, so kappa = 1 / s.
+
+    Parameters
+    ----------
+    E : (4, n) rows (F_z, L, M, N) per unit actuator (here: per unit of max thrust).
+
+    Returns
+    -------
+    (3,) kappa_L, kappa_M, kappa_N [N m]
+    """
+    E = np.asarray(E, dtype=float)
+    if E.ndim != 2 or E.shape[0] != 4:
+        raise ShapeError(f"E must have shape (4, n), got {E.shape}")
+    Mx = np.linalg.pinv(E)
+    n = E.shape[1]
+    s_rp = math.sqrt(max(Mx[:, 1] @ Mx[:, 1], Mx[:, 2] @ Mx[:, 2]) / (n / 2.0))
+    s_n = float(np.max(Mx[:, 3]))
+    return np.array([1.0 / s_rp, 1.0 / s_rp, 1.0 / s_n])
+
+
+def rotor_max_sq(vehicle, thrust_to_weight: float = 2.0) -> float:
+    """Omega_max^2 [rpm^2] of the vehicle, or, when it has no limit, the speed at which all
+    rotors give ``thrust_to_weight`` times the weight (PX4 needs a full-scale actuator)."""
+    if math.isfinite(vehicle.rotor_speed_sq_max):
+        return float(vehicle.rotor_speed_sq_max)
+    return thrust_to_weight * vehicle.weight_N / (vehicle.n_rotors * vehicle.thrust_coeff_N_per_rpm2)
+
+
+def px4_gains(vehicle, config: Config | None = None, rule: str | None = None,
+              thrust_to_weight: float | None = None) -> dict:
+    """Physical rate-loop gains from PX4's normalised defaults.
+
+    Rules (``rule``):
+
+    ``"inertia"`` (default)
+        keep the angular-acceleration gains that PX4's defaults give on its reference
+        airframe (:data:`X500`): K_phys = K_px4 * kappa_ref * I / I_ref per axis, where
+        kappa_ref = :func:`px4_torque_unit` of the x500's effectiveness (actuators in
+        units of its max thrust). The rate loop of every vehicle then has the x500's
+        poles: K_phys / I = K_px4 kappa_ref / I_ref.
+    ``"normalised"``
+        what PX4 itself would command on this vehicle: K_phys = K_px4 * kappa, with kappa
+        the torque unit of this vehicle's effectiveness at full-scale rotor thrust
+        (:func:`rotor_max_sq`, i.e. ``thrust_to_weight`` when the vehicle has no limit).
+
+    P, I and D of each axis include ``MC_*RATE_K``; integrator limits scale like I.
+
+    Returns
+    -------
+    dict with k_rate_p, k_rate_i, k_rate_d, int_lim (each (3,), N m per rad/s, rad,
+    rad/s^2 and N m), kappa (3,) [N m] of this vehicle, kappa_ref (3,), omega_rate (3,)
+    [1/s] = k_rate_p / I.
+    """
+    cfg = config if config is not None else Config()
+    rule = rule or cfg.gain_rule
+    tw = thrust_to_weight if thrust_to_weight is not None else cfg.thrust_to_weight
+    if rule not in ("inertia", "normalised"):
+        raise ConfigError(f"gain rule {rule!r} is not known; allowed: inertia, normalised", field="gain_rule",
+                          value=rule)
+    ref = X500
+    Eref = effectiveness_from_geometry(ref["arm_m"], np.array(ref["azimuth_deg"]), np.array(ref["spin"]),
+                                       ref["thrust_max_N"], ref["thrust_max_N"] * ref["moment_ratio_m"])
+    kappa_ref = px4_torque_unit(Eref)
+    from ...plant.geometry import effectiveness_matrix
+
+    Ev = effectiveness_matrix(vehicle) * rotor_max_sq(vehicle, tw)
+    kappa = px4_torque_unit(Ev)
+    I = np.asarray(vehicle.inertia_kgm2, dtype=float)
+    if rule == "inertia":
+        unit = kappa_ref * I / np.asarray(ref["inertia_kgm2"])
+    else:
+        unit = kappa
+    K = np.array([cfg.MC_ROLLRATE_K, cfg.MC_PITCHRATE_K, cfg.MC_YAWRATE_K])
+    P = K * np.array([cfg.MC_ROLLRATE_P, cfg.MC_PITCHRATE_P, cfg.MC_YAWRATE_P]) * unit
+    Ig = K * np.array([cfg.MC_ROLLRATE_I, cfg.MC_PITCHRATE_I, cfg.MC_YAWRATE_I]) * unit
+    D = K * np.array([cfg.MC_ROLLRATE_D, cfg.MC_PITCHRATE_D, cfg.MC_YAWRATE_D]) * unit
+    lim = np.array([cfg.MC_RR_INT_LIM, cfg.MC_PR_INT_LIM, cfg.MC_YR_INT_LIM]) * unit
+    return dict(k_rate_p=P, k_rate_i=Ig, k_rate_d=D, int_lim=lim, kappa=kappa, kappa_ref=kappa_ref,
+                unit=unit, omega_rate=P / I)
+
+
+def build(config: Config, vehicle, dt: float, B) -> Params:
+    """Pack the PX4 cascade for ``vehicle`` at control step ``dt`` [s]; B (4, n) per rpm^2."""
+    B = np.ascontiguousarray(np.asarray(B, dtype=float))
+    if B.ndim != 2 or B.shape[0] != 4:
+        raise ShapeError(f"B must have shape (4, n), got {B.shape}")
+    wn = 2.0 * math.pi * config.IMU_DGYRO_CUTOFF
+    if wn * dt > 0.5:
+        raise ConfigError(f"field 'IMU_DGYRO_CUTOFF' = {config.IMU_DGYRO_CUTOFF!r} Hz is too high for dt = {dt} s "
+                          f"(need 2 pi f dt <= 0.5, i.e. f <= {0.5 / (2 * math.pi * dt):.1f} Hz)",
+                          field="IMU_DGYRO_CUTOFF", value=config.IMU_DGYRO_CUTOFF)
+    gains = px4_gains(vehicle, config)
+    t_full = vehicle.n_rotors * vehicle.thrust_coeff_N_per_rpm2 * rotor_max_sq(vehicle, config.thrust_to_weight)
+    c = config
+    return Params(
+        float(vehicle.mass_kg), float(vehicle.gravity_mps2),
+        np.array([c.MPC_XY_P, c.MPC_XY_P, c.MPC_Z_P]),
+        np.array([c.MPC_XY_VEL_P_ACC, c.MPC_XY_VEL_P_ACC, c.MPC_Z_VEL_P_ACC]),
+        np.array([c.MPC_XY_VEL_I_ACC, c.MPC_XY_VEL_I_ACC, c.MPC_Z_VEL_I_ACC]),
+        np.array([c.MPC_XY_VEL_D_ACC, c.MPC_XY_VEL_D_ACC, c.MPC_Z_VEL_D_ACC]),
+        float(c.MPC_XY_VEL_MAX), float(c.MPC_Z_VEL_MAX_UP), float(c.MPC_Z_VEL_MAX_DN),
+        c.MPC_TILTMAX_AIR * DEG, c.MPC_THR_MIN * t_full, c.MPC_THR_MAX * t_full,
+        2.0 * math.pi * c.MPC_VELD_LP,
+        np.array([c.MC_ROLL_P, c.MC_PITCH_P, c.MC_YAW_P]), float(c.MC_YAW_WEIGHT),
+        np.array([c.MC_ROLLRATE_MAX, c.MC_PITCHRATE_MAX, c.MC_YAWRATE_MAX]) * DEG,
+        gains["k_rate_p"], gains["k_rate_i"], gains["k_rate_d"], gains["int_lim"], gains["unit"],
+        wn, float(c.sat_tol), B,
+    )
+
+
+def init_state(params: Params) -> State:
+    z3 = lambda: np.zeros(3)  # noqa: E731
+    return State(z3(), z3(), z3(), z3(), z3(), z3(), np.zeros(4), np.zeros(1, np.int64), np.zeros(4), np.zeros(4),
+                 z3(), z3())
+
+
+@kernel
+def reset(params, state):
+    for i in range(3):
+        state.vel_int[i] = 0.0
+        state.rate_int[i] = 0.0
+        state.vel_prev[i] = 0.0
+        state.vel_dot[i] = 0.0
+        state.om_f[i] = 0.0
+        state.om_fd[i] = 0.0
+    for i in range(4):
+        state.wrench_prev[i] = 0.0
+    state.started[0] = 0
+
+
+@kernel
+def _limit_tilt(bz0, bz1, bz2, tilt_max):
+    """PX4 ``ControlMath::limitTilt`` about the earth z axis (0, 0, 1)."""
+    c = min(1.0, max(-1.0, bz2))
+    ang = math.acos(c)
+    if ang <= tilt_max:
+        return bz0, bz1, bz2
+    h = math.sqrt(bz0 * bz0 + bz1 * bz1)
+    if h < 1e-12:
+        return 0.0, 0.0, 1.0
+    s = math.sin(tilt_max)
+    return bz0 / h * s, bz1 / h * s, math.cos(tilt_max)
+
+
+@kernel
+def step(params, state, t, dt, meas, ref, report, out):
+    """One step of the cascade: position -> velocity -> thrust vector -> attitude -> rates.
+
+    Reads meas.x (Euler, body velocity, body rates, NED position), meas.u_last and
+    report.w (for the saturation flags); writes out.wrench (F_z [N], L, M, N [N m]),
+    out.att_d (phi_d, theta_d, psi_d) [rad] and out.diag = (e_p, e_q [rad/s], e_x, e_y,
+    e_z [m]) with e = demand - measured.
+    """
+    P = params
+    x = meas.x
+    m = P.mass
+    g = P.g
+    q = state.q
+    qa = q_from_euler(x[0], x[1], x[2])
+    for i in range(4):
+        q[i] = qa[i]
+    # earth velocity v = R v_b
+    vb0, vb1, vb2 = x[3], x[4], x[5]
+    c0, c1, c2, c3 = qmul(q[0], q[1], q[2], q[3], 0.0, vb0, vb1, vb2)
+    r0, v0, v1, v2 = qmul(c0, c1, c2, c3, q[0], -q[1], -q[2], -q[3])
+    vel = (v0, v1, v2)
+    # velocity derivative, first-order low-pass (MPC_VELD_LP)
+    if state.started[0] == 0:
+        for i in range(3):
+            state.vel_prev[i] = vel[i]
+            state.vel_dot[i] = 0.0
+            state.om_f[i] = x[6 + i]
+            state.om_fd[i] = 0.0
+    a = P.veld_wc * dt / (1.0 + P.veld_wc * dt)
+    for i in range(3):
+        raw = (vel[i] - state.vel_prev[i]) / dt
+        state.vel_dot[i] += a * (raw - state.vel_dot[i])
+        state.vel_prev[i] = vel[i]
+
+    # --- position P with velocity feed-forward and limits (_positionControl)
+    vsp0 = ref[3] + P.k_pos[0] * (ref[0] - x[9])
+    vsp1 = ref[4] + P.k_pos[1] * (ref[1] - x[10])
+    vsp2 = ref[5] + P.k_pos[2] * (ref[2] - x[11])
+    h = math.sqrt(vsp0 * vsp0 + vsp1 * vsp1)
+    if h > P.vel_max_xy:
+        vsp0 *= P.vel_max_xy / h
+        vsp1 *= P.vel_max_xy / h
+    vsp2 = min(P.vel_dn, max(-P.vel_up, vsp2))
+    # --- velocity PID to acceleration (_velocityControl), D on the measured acceleration
+    ev0, ev1, ev2 = vsp0 - vel[0], vsp1 - vel[1], vsp2 - vel[2]
+    acc0 = ref[6] + P.k_vel_p[0] * ev0 + state.vel_int[0] - P.k_vel_d[0] * state.vel_dot[0]
+    acc1 = ref[7] + P.k_vel_p[1] * ev1 + state.vel_int[1] - P.k_vel_d[1] * state.vel_dot[1]
+    acc2 = ref[8] + P.k_vel_p[2] * ev2 + state.vel_int[2] - P.k_vel_d[2] * state.vel_dot[2]
+    # --- acceleration to thrust vector (_accelerationControl); hover thrust = m g
+    bz0, bz1, bz2 = -acc0, -acc1, g
+    nb = math.sqrt(bz0 * bz0 + bz1 * bz1 + bz2 * bz2)
+    bz0, bz1, bz2 = _limit_tilt(bz0 / nb, bz1 / nb, bz2 / nb, P.tilt_max)
+    coll = (m * acc2 - m * g) / bz2  # N, negative = up
+    th0, th1, th2 = bz0 * coll, bz1 * coll, bz2 * coll
+    # vertical anti-windup and saturation
+    if (th2 >= -P.thr_min and ev2 >= 0.0) or (th2 <= -P.thr_max and ev2 <= 0.0):
+        ev2 = 0.0
+    th2 = min(-P.thr_min, max(-P.thr_max, th2))
+    txy_max = math.sqrt(max(0.0, P.thr_max * P.thr_max - th2 * th2))
+    t0, t1 = th0, th1
+    hn = math.sqrt(th0 * th0 + th1 * th1)
+    if hn > txy_max:
+        th0 *= txy_max / hn
+        th1 *= txy_max / hn
+    # horizontal tracking anti-windup (in acceleration units)
+    arw = 2.0 / P.k_vel_p[0] if P.k_vel_p[0] > 0.0 else 0.0
+    ev0 -= arw * (t0 - th0) / m
+    ev1 -= arw * (t1 - th1) / m
+    state.vel_int[0] += P.k_vel_i[0] * ev0 * dt
+    state.vel_int[1] += P.k_vel_i[1] * ev1 * dt
+    state.vel_int[2] += P.k_vel_i[2] * ev2 * dt
+
+    # --- attitude demand from the thrust vector (bodyzToAttitude), heading psi_d
+    tn = math.sqrt(th0 * th0 + th1 * th1 + th2 * th2)
+    qd = state.qd
+    qq = q_from_body_z(-th0 / tn, -th1 / tn, -th2 / tn, ref[9])
+    for i in range(4):
+        qd[i] = qq[i]
+    rate_sp = state.rate_sp
+    attitude_rate_setpoint(q, qd, P.k_att, P.yaw_w, ref[10], P.rate_lim, rate_sp)
+
+    # --- saturation flags from the previous step's allocation: B W_rep u_last
+    B = P.B
+    om = state.om
+    lowpass2_step(x[6:9], state.om_f, state.om_fd, P.dgyro_wn, 0.7071067811865476, dt)
+    for i in range(3):
+        om[i] = x[6 + i]
+    for i in range(3):
+        al = 0.0
+        for j in range(B.shape[1]):
+            al += B[1 + i, j] * report.w[j] * meas.u_last[j]
+        unal = state.wrench_prev[1 + i] - al
+        tol = P.sat_tol * P.kappa[i]
+        err = rate_sp[i] - om[i]
+        torque = P.k_rate_p[i] * err + state.rate_int[i] - P.k_rate_d[i] * state.om_fd[i]
+        out.wrench[1 + i] = torque
+        # integrator (RateControl::updateIntegral)
+        if state.started[0] != 0:
+            if unal > tol:
+                err = min(err, 0.0)
+            elif unal < -tol:
+                err = max(err, 0.0)
+        fi = err / (400.0 * math.pi / 180.0)
+        fi = max(0.0, 1.0 - fi * fi)
+        ri = state.rate_int[i] + fi * P.k_rate_i[i] * err * dt
+        if math.isfinite(ri):
+            state.rate_int[i] = min(P.int_lim[i], max(-P.int_lim[i], ri))
+    out.wrench[0] = -tn
+    for i in range(4):
+        state.wrench_prev[i] = out.wrench[i]
+    ea = q_to_euler(qd[0], qd[1], qd[2], qd[3])
+    out.att_d[0] = ea[0]
+    out.att_d[1] = ea[1]
+    out.att_d[2] = ea[2]
+    out.diag[0] = rate_sp[0] - om[0]
+    out.diag[1] = rate_sp[1] - om[1]
+    out.diag[2] = ref[0] - x[9]
+    out.diag[3] = ref[1] - x[10]
+    out.diag[4] = ref[2] - x[11]
+    state.started[0] = 1
