@@ -191,7 +191,7 @@ def step(params, state, t, dt, meas, ref, report, out):
     for i in range(4):
         q[i] = qa[i]
     c0, c1, c2, c3 = qmul(q[0], q[1], q[2], q[3], 0.0, x[3], x[4], x[5])
-    r0, v0, v1, v2 = qmul(c0, c1, c2, c3, q[0], -q[1], -q[2], -q[3])
+    _, v0, v1, v2 = qmul(c0, c1, c2, c3, q[0], -q[1], -q[2], -q[3])
     vel = state.vel
     vel[0] = v0
     vel[1] = v1

@@ -38,8 +38,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..._numba import kernel
 from ...errors import ConfigError, ShapeError
 from ...plant.geometry import effectiveness_from_geometry
-from ..lowpass import lowpass2_set, lowpass2_step
-from .attitude import attitude_rate_setpoint, q_between, q_dcm_z, q_from_body_z, q_from_euler, q_to_euler, qmul
+from ..lowpass import lowpass2_step
+from .attitude import attitude_rate_setpoint, q_from_body_z, q_from_euler, q_to_euler, qmul
 
 DEG = math.pi / 180.0
 
@@ -315,7 +315,7 @@ def step(params, state, t, dt, meas, ref, report, out):
     # earth velocity v = R v_b
     vb0, vb1, vb2 = x[3], x[4], x[5]
     c0, c1, c2, c3 = qmul(q[0], q[1], q[2], q[3], 0.0, vb0, vb1, vb2)
-    r0, v0, v1, v2 = qmul(c0, c1, c2, c3, q[0], -q[1], -q[2], -q[3])
+    _, v0, v1, v2 = qmul(c0, c1, c2, c3, q[0], -q[1], -q[2], -q[3])
     vel = (v0, v1, v2)
     # velocity derivative, first-order low-pass (MPC_VELD_LP)
     if state.started[0] == 0:
