@@ -70,18 +70,35 @@ class Params(NamedTuple):
     yaw_headroom: float
 
 
+# Rows of State.fv (vectors) and entries of State.iv (counters).
+FV_KEPT, FV_C, FV_V, FV_HI = range(4)
+IV_VERSION, IV_RECOMPUTE = range(2)
+
+
 class State(NamedTuple):
-    mix: np.ndarray  # (n, 4) normalised mix (u = mix @ (scale * wrench))
-    kept: np.ndarray  # (4,) 1.0 if the axis is independently achievable
-    version_seen: np.ndarray  # (1,) int64, -1 = never computed
-    n_recompute: np.ndarray  # (1,) int64
-    allocated: np.ndarray  # (4,) B W_rep u of the last step
-    E: np.ndarray  # (4, n) scratch: B W_rep with dropped rows zeroed
-    Q: np.ndarray  # (4, n) scratch: orthonormal rows
-    G: np.ndarray  # (4, 8) scratch: Gram matrix | inverse
-    c: np.ndarray  # (4,) scratch: normalised demand
-    v: np.ndarray  # (n,) scratch
-    raw: np.ndarray  # (n,) scratch: command before desaturation
+    """mix (n, 4): normalised mix (u = mix @ (scale * wrench)); allocated (4,): B W_rep u of
+    the last step; iv (2,) int64: version seen (-1 = never), number of mix recomputations;
+    fv (4, max(n, 4)): kept-axis flags (1.0 = independently achievable), normalised demand,
+    scratch; W (12, max(n, 8)): scratch of the recomputation (E, orthonormal rows, Gram
+    matrix). Few arrays on purpose: each costs a reference-count update per call."""
+
+    mix: np.ndarray
+    allocated: np.ndarray
+    iv: np.ndarray
+    fv: np.ndarray
+    W: np.ndarray
+
+    @property
+    def kept(self):
+        return self.fv[FV_KEPT, :4]
+
+    @property
+    def n_recompute(self):
+        return self.iv[IV_RECOMPUTE:IV_RECOMPUTE + 1]
+
+    @property
+    def version_seen(self):
+        return self.iv[IV_VERSION:IV_VERSION + 1]
 
 
 def _healthy_scale(B: np.ndarray) -> np.ndarray:
@@ -104,14 +121,17 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
 
 def init_state(params: Params) -> State:
     n = params.B.shape[1]
-    return State(np.zeros((n, 4)), np.ones(4), np.full(1, -1, np.int64), np.zeros(1, np.int64), np.zeros(4),
-                 np.zeros((4, n)), np.zeros((4, n)), np.zeros((4, 8)), np.zeros(4), np.zeros(n), np.zeros(n))
+    iv = np.zeros(2, np.int64)
+    iv[IV_VERSION] = -1
+    fv = np.zeros((4, max(n, 4)))
+    fv[FV_KEPT, :4] = 1.0
+    return State(np.zeros((n, 4)), np.zeros(4), iv, fv, np.zeros((12, max(n, 8))))
 
 
 @kernel
 def reset(params, state):
-    state.version_seen[0] = -1
-    state.n_recompute[0] = 0
+    state.iv[IV_VERSION] = -1
+    state.iv[IV_RECOMPUTE] = 0
     for i in range(4):
         state.allocated[i] = 0.0
 
@@ -122,9 +142,9 @@ def update_mix(params, state, w):
     normalisation with the healthy scale, small entries zeroed."""
     B = params.B
     n = B.shape[1]
-    E = state.E
-    Q = state.Q
-    kept = state.kept
+    E = state.W[0:4]
+    Q = state.W[4:8]
+    kept = state.fv[FV_KEPT]
     nk = 0
     for r in range(4):
         # unit row, orthogonalised against the kept rows (modified Gram-Schmidt, twice)
@@ -157,7 +177,7 @@ def update_mix(params, state, w):
         nk += 1
     # pseudo-inverse of the kept rows: M = E_k^T (E_k E_k^T)^-1 (full row rank by the rule),
     # rows scaled to unit length first for conditioning
-    G = state.G
+    G = state.W[8:12]
     for a in range(4):
         for b in range(8):
             G[a, b] = 0.0
@@ -210,7 +230,7 @@ def update_mix(params, state, w):
             # physical mix column idx[a] = s * sc[a]; normalised: divide by the scale
             val = s * sc[a] / params.scale[idx[a]]
             mix[j, idx[a]] = val if abs(val) >= params.small_entry else 0.0
-    state.n_recompute[0] += 1
+    state.iv[IV_RECOMPUTE] += 1
 
 
 @kernel
@@ -252,22 +272,22 @@ def _desaturate(mix, col, u, lo, hi, min_entry, increase_only, v):
 def step(params, state, report, cout, u_max, u_out, clip_count):
     """u = PX4 airmode-0 allocation of cout.wrench; returns the number of rotors whose
     command lay outside [0, u_max] before desaturation (each counted in clip_count)."""
-    if report.version[0] != state.version_seen[0]:
+    if report.version[0] != state.iv[IV_VERSION]:
         update_mix(params, state, report.w)
-        state.version_seen[0] = report.version[0]
+        state.iv[IV_VERSION] = report.version[0]
     B = params.B
     n = B.shape[1]
     mix = state.mix
-    c = state.c
+    c = state.fv[FV_C]
     # normalised demand: c = scale * wrench (PX4's normalised thrust/torque set-points)
     for r in range(4):
         c[r] = params.scale[r] * cout.wrench[r]
     # c carries units of rpm^2 and the normalised mix is dimensionless (entries O(1)), so
     # PX4's gain arithmetic and its 0.2 entry threshold apply unchanged
-    hi = state.raw  # per-rotor upper bound (0 for rotors reported failed)
+    hi = state.fv[FV_HI]  # per-rotor upper bound (0 for rotors reported failed)
     for i in range(n):
         hi[i] = u_max if report.w[i] > 0.0 else 0.0
-    v = state.v
+    v = state.fv[FV_V]
     for i in range(n):
         u_out[i] = mix[i, 0] * c[0] + mix[i, 1] * c[1] + mix[i, 2] * c[2]
     nclip = 0
@@ -276,6 +296,19 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
         if report.w[i] > 0.0 and (s < -1e-9 * abs(c[0]) or s > u_max):
             nclip += 1
             clip_count[i] += 1
+    if nclip == 0:
+        # fast path: nothing outside the bounds, so every desaturation gain below is zero
+        # and PX4's result is the linear mix
+        for i in range(n):
+            u_out[i] += mix[i, 3] * c[3]
+            if report.w[i] <= 0.0 or u_out[i] < 0.0:
+                u_out[i] = 0.0
+        for r in range(4):
+            s = 0.0
+            for i in range(n):
+                s += B[r, i] * report.w[i] * u_out[i]
+            state.allocated[r] = s
+        return 0
     _desaturate(mix, 0, u_out, 0.0, hi, params.desat_min_entry, True, v)
     _desaturate(mix, 1, u_out, 0.0, hi, params.desat_min_entry, False, v)
     _desaturate(mix, 2, u_out, 0.0, hi, params.desat_min_entry, False, v)

@@ -48,31 +48,51 @@ class Config(BaseModel):
 
 class Params(NamedTuple):
     B: np.ndarray  # (4, n)
-    D: np.ndarray  # (4,) 1/m, 1/Ixx, 1/Iyy, 1/Izz
+    Dw: np.ndarray  # (2, 4): row 0 D = (1/m, 1/Ixx, 1/Iyy, 1/Izz), row 1 the priorities W_v
     u_ref: float  # rpm^2
-    wv: np.ndarray  # (4,)
     sqrt_gamma: float
     W_u: float
     max_iter: int
 
+    @property
+    def D(self):
+        return self.Dw[0]
+
+    @property
+    def wv(self):
+        return self.Dw[1]
+
+
+# Rows of State.fv (length 4 + n), State.iv (length max(n, 3)) and State.GK.
+FV_B, FV_D, FV_X, FV_P, FV_HI, FV_NU = range(6)
+IV_WS, IV_FREE, IV_MISC = range(3)
+MISC_VERSION, MISC_RECOMPUTE, MISC_ITERS = range(3)
+
 
 class State(NamedTuple):
-    G: np.ndarray  # (4, n) effectiveness in accelerations per normalised rotor
-    K: np.ndarray  # (n, 4) unconstrained solution map for the base weights
-    A: np.ndarray  # (4 + n, n) scratch
-    b: np.ndarray  # (4 + n,) scratch
-    R: np.ndarray  # (4 + n, n) scratch
-    d: np.ndarray  # (4 + n,) scratch
-    x: np.ndarray  # (n,) current normalised solution (warm start)
-    p: np.ndarray  # (n,) scratch
-    hi: np.ndarray  # (n,) upper bounds (normalised)
-    ws: np.ndarray  # (n,) int64 working set: -1 lower, +1 upper, 0 free
-    free: np.ndarray  # (n,) int64 scratch
-    nu: np.ndarray  # (4,) scratch
-    version_seen: np.ndarray  # (1,) int64
-    n_recompute: np.ndarray  # (1,) int64
-    iters: np.ndarray  # (1,) int64
-    allocated: np.ndarray  # (4,)
+    """GK (2, 4, n): G (accelerations per normalised rotor) and K^T (the unconstrained map);
+    AR (2, 4 + n, n): the LS matrix A and the QR work array; fv (6, 4 + n): b, d, x (the
+    normalised solution, warm start), p, upper bounds, nu; iv (3, max(n, 3)) int64: working
+    set (-1 lower, +1 upper, 0 free), free list, (version seen, recomputations, active-set
+    iterations of the last step); allocated (4,): B W_rep u of the last step."""
+
+    GK: np.ndarray
+    AR: np.ndarray
+    fv: np.ndarray
+    iv: np.ndarray
+    allocated: np.ndarray
+
+    @property
+    def G(self):
+        return self.GK[0]
+
+    @property
+    def n_recompute(self):
+        return self.iv[IV_MISC, MISC_RECOMPUTE:MISC_RECOMPUTE + 1]
+
+    @property
+    def iters(self):
+        return self.iv[IV_MISC, MISC_ITERS:MISC_ITERS + 1]
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -83,26 +103,26 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
         raise ShapeError(f"B must have shape (4, n), got {B.shape}")
     I = vehicle.inertia_kgm2
     D = np.array([1.0 / vehicle.mass_kg, 1.0 / I[0], 1.0 / I[1], 1.0 / I[2]])
-    return Params(B, D, rotor_max_sq(vehicle, config.thrust_to_weight), np.asarray(config.priorities, float),
-                  math.sqrt(config.gamma), float(config.W_u), int(config.max_iter))
+    Dw = np.ascontiguousarray(np.vstack([D, np.asarray(config.priorities, float)]))
+    return Params(B, Dw, rotor_max_sq(vehicle, config.thrust_to_weight), math.sqrt(config.gamma), float(config.W_u),
+                  int(config.max_iter))
 
 
 def init_state(params: Params) -> State:
     n = params.B.shape[1]
-    m = 4 + n
-    return State(np.zeros((4, n)), np.zeros((n, 4)), np.zeros((m, n)), np.zeros(m), np.zeros((m, n)), np.zeros(m),
-                 np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(4),
-                 np.full(1, -1, np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(4))
+    iv = np.zeros((3, max(n, 3)), np.int64)
+    iv[IV_MISC, MISC_VERSION] = -1
+    return State(np.zeros((2, 4, n)), np.zeros((2, 4 + n, n)), np.zeros((6, 4 + n)), iv, np.zeros(4))
 
 
 @kernel
 def reset(params, state):
-    state.version_seen[0] = -1
-    state.n_recompute[0] = 0
-    state.iters[0] = 0
-    for i in range(state.x.shape[0]):
-        state.x[i] = 0.0
-        state.ws[i] = 0
+    state.iv[IV_MISC, MISC_VERSION] = -1
+    state.iv[IV_MISC, MISC_RECOMPUTE] = 0
+    state.iv[IV_MISC, MISC_ITERS] = 0
+    for i in range(params.B.shape[1]):
+        state.fv[FV_X, i] = 0.0
+        state.iv[IV_WS, i] = 0
     for r in range(4):
         state.allocated[r] = 0.0
 
@@ -155,10 +175,11 @@ def _ls_free(A, rhs, free, nf, R, d, p):
 def _fill_A(params, state, wv):
     """A = [sqrt(gamma) W_v G; W_u I]."""
     n = params.B.shape[1]
-    A = state.A
+    A = state.AR[0]
+    G = state.GK[0]
     for r in range(4):
         for j in range(n):
-            A[r, j] = params.sqrt_gamma * wv[r] * state.G[r, j]
+            A[r, j] = params.sqrt_gamma * wv[r] * G[r, j]
     for i in range(n):
         for j in range(n):
             A[4 + i, j] = params.W_u if i == j else 0.0
@@ -168,21 +189,27 @@ def _fill_A(params, state, wv):
 def update_effectiveness(params, state, w):
     """G = D B W_rep u_ref and the unconstrained map K (n x 4) for W_v = priorities."""
     n = params.B.shape[1]
+    G = state.GK[0]
+    Kt = state.GK[1]
+    D = params.Dw[0]
+    wv = params.Dw[1]
     for r in range(4):
         for j in range(n):
-            state.G[r, j] = params.D[r] * params.B[r, j] * w[j] * params.u_ref
-    _fill_A(params, state, params.wv)
-    free = state.free
+            G[r, j] = D[r] * params.B[r, j] * w[j] * params.u_ref
+    _fill_A(params, state, wv)
+    free = state.iv[IV_FREE]
     for j in range(n):
         free[j] = j
+    b = state.fv[FV_B]
+    p = state.fv[FV_P]
     for k in range(4):
         for r in range(4 + n):
-            state.b[r] = 0.0
-        state.b[k] = params.sqrt_gamma * params.wv[k]
-        _ls_free(state.A, state.b, free, n, state.R, state.d, state.p)
+            b[r] = 0.0
+        b[k] = params.sqrt_gamma * wv[k]
+        _ls_free(state.AR[0], b, free, n, state.AR[1], state.fv[FV_D], p)
         for j in range(n):
-            state.K[j, k] = state.p[j]
-    state.n_recompute[0] += 1
+            Kt[k, j] = p[j]
+    state.iv[IV_MISC, MISC_RECOMPUTE] += 1
 
 
 @kernel
@@ -190,16 +217,22 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
     """u = u_ref * WLS(cout.wrench); returns the number of healthy rotors at a bound whose
     unconstrained optimum lay outside it (each counted in clip_count)."""
     n = params.B.shape[1]
-    if report.version[0] != state.version_seen[0]:
+    iv = state.iv
+    if report.version[0] != iv[IV_MISC, MISC_VERSION]:
         update_effectiveness(params, state, report.w)
-        state.version_seen[0] = report.version[0]
-    nu = state.nu
+        iv[IV_MISC, MISC_VERSION] = report.version[0]
+    D = params.Dw[0]
+    wvb = params.Dw[1]
+    G = state.GK[0]
+    Kt = state.GK[1]
+    fv = state.fv
+    nu = fv[FV_NU]
     for r in range(4):
-        nu[r] = params.D[r] * cout.wrench[r]
-    hi = state.hi
+        nu[r] = D[r] * cout.wrench[r]
+    hi = fv[FV_HI]
     for i in range(n):
         hi[i] = u_max / params.u_ref if report.w[i] > 0.0 else 0.0
-    x = state.x
+    x = fv[FV_X]
     same_w = True
     for r in range(4):
         if cout.priority[r] != 1.0:
@@ -208,37 +241,28 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
     feasible = same_w
     if same_w:
         for i in range(n):
-            s = 0.0
-            for r in range(4):
-                s += state.K[i, r] * nu[r]
+            s = Kt[0, i] * nu[0] + Kt[1, i] * nu[1] + Kt[2, i] * nu[2] + Kt[3, i] * nu[3]
             x[i] = s
             if report.w[i] <= 0.0:
                 x[i] = 0.0
             elif s < 0.0 or s > hi[i]:
                 feasible = False
     nclip = 0
-    state.iters[0] = 0
+    iv[IV_MISC, MISC_ITERS] = 0
     if not feasible:
-        wv0 = params.wv[0] * cout.priority[0]
-        wv1 = params.wv[1] * cout.priority[1]
-        wv2 = params.wv[2] * cout.priority[2]
-        wv3 = params.wv[3] * cout.priority[3]
-        A = state.A
-        for j in range(n):
-            A[0, j] = params.sqrt_gamma * wv0 * state.G[0, j]
-            A[1, j] = params.sqrt_gamma * wv1 * state.G[1, j]
-            A[2, j] = params.sqrt_gamma * wv2 * state.G[2, j]
-            A[3, j] = params.sqrt_gamma * wv3 * state.G[3, j]
-        b = state.b
-        b[0] = params.sqrt_gamma * wv0 * nu[0]
-        b[1] = params.sqrt_gamma * wv1 * nu[1]
-        b[2] = params.sqrt_gamma * wv2 * nu[2]
-        b[3] = params.sqrt_gamma * wv3 * nu[3]
+        A = state.AR[0]
+        b = fv[FV_B]
+        for r in range(4):
+            wr = params.sqrt_gamma * wvb[r] * cout.priority[r]
+            for j in range(n):
+                A[r, j] = wr * G[r, j]
+            b[r] = wr * nu[r]
         for i in range(n):
             b[4 + i] = 0.0
             for j in range(n):
                 A[4 + i, j] = params.W_u if i == j else 0.0
-        ws = state.ws
+        ws = iv[IV_WS]
+        free = iv[IV_FREE]
         if not same_w:
             for i in range(n):
                 x[i] = 0.0
@@ -254,8 +278,8 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             if hi[i] <= 0.0:
                 x[i] = 0.0
                 ws[i] = -1
-        p = state.p
-        d = state.d
+        p = fv[FV_P]
+        d = fv[FV_D]
         m = 4 + n
         it = 0
         while it < params.max_iter:
@@ -270,15 +294,15 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             for i in range(n):
                 p[i] = 0.0
                 if ws[i] == 0:
-                    state.free[nf] = i
+                    free[nf] = i
                     nf += 1
-            _ls_free(A, d, state.free, nf, state.R, d, p)  # d is rhs and work vector
+            _ls_free(A, d, free, nf, state.AR[1], d, p)  # d is rhs and work vector
             # feasibility of x + p
             alpha = 1.0
             block = -1
             bside = 0
             for c in range(nf):
-                i = state.free[c]
+                i = free[c]
                 xi = x[i] + p[i]
                 if xi < 0.0 and p[i] < 0.0:
                     a = -x[i] / p[i]
@@ -293,13 +317,18 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
                         block = i
                         bside = 1
             for c in range(nf):
-                i = state.free[c]
+                i = free[c]
                 x[i] += alpha * p[i]
             if block >= 0:
                 x[block] = 0.0 if bside < 0 else hi[block]
                 ws[block] = bside
                 continue
             # optimal on this working set: multipliers from the gradient A^T (A x - b)
+            for r in range(m):
+                s = -b[r]
+                for j in range(n):
+                    s += A[r, j] * x[j]
+                d[r] = s
             worst = -1
             worst_mu = -1e-12
             for i in range(n):
@@ -307,10 +336,7 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
                     continue
                 g = 0.0
                 for r in range(m):
-                    s = -b[r]
-                    for j in range(n):
-                        s += A[r, j] * x[j]
-                    g += A[r, i] * s
+                    g += A[r, i] * d[r]
                 mu = g if ws[i] < 0 else -g
                 if mu < worst_mu:
                     worst_mu = mu
@@ -318,7 +344,7 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             if worst < 0:
                 break
             ws[worst] = 0
-        state.iters[0] = it
+        iv[IV_MISC, MISC_ITERS] = it
         for i in range(n):
             if report.w[i] > 0.0 and ws[i] != 0:
                 nclip += 1

@@ -98,37 +98,53 @@ def indi_gains(filter_cutoff_hz: float = 20.0, zeta_att: float = 0.8, rate_ratio
                 K_pos_d=np.full(3, 2.0 * zeta_pos * wp), omega_filter=wf, omega_att=wa, omega_pos=wp)
 
 
+# Rows of Params.gains (3 wide) and of State.z (4 wide), State.U (n wide). Packed: every
+# array of a record passed to a compiled stage costs a reference-count update per call.
+G_RATE, G_ATT, G_POS_P, G_POS_D, G_RATE_LIM, G_INERTIA = range(6)
+GAIN_ROWS = ("K_rate", "K_att", "K_pos_p", "K_pos_d", "rate_lim", "inertia")
+Z_OM_F, Z_OM_FD, Z_V_F, Z_A_F, Z_MISC, Z_Q, Z_QD, Z_RATE_SP, Z_VEL, Z_NU = range(10)
+STATE_ROWS = ("om_f", "om_fd", "v_f", "a_f", "misc", "q", "qd", "rate_sp", "vel", "nu")
+U_ACT, U_F, U_FD = range(3)
+
+
 class Params(NamedTuple):
+    """gains (6, 3): rows :data:`GAIN_ROWS` (1/s, 1/s, 1/s^2, 1/s, rad/s, kg m^2)."""
+
     mass: float
     g: float
-    inertia: np.ndarray  # (3,)
-    B: np.ndarray  # (4, n)
     motor_tau: float
     wn: float
     zeta: float
-    K_rate: np.ndarray
-    K_att: np.ndarray
-    K_pos_p: np.ndarray
-    K_pos_d: np.ndarray
     yaw_w: float
-    rate_lim: np.ndarray
     tilt_max: float
+    gains: np.ndarray
+    B: np.ndarray  # (4, n)
+
+    def __getattr__(self, name):
+        if name in GAIN_ROWS:
+            return self.gains[GAIN_ROWS.index(name)]
+        raise AttributeError(name)
 
 
 class State(NamedTuple):
-    u_act: np.ndarray  # (n,) actuator model [rpm^2]
-    u_f: np.ndarray  # (n,) filtered
-    u_fd: np.ndarray  # (n,)
-    om_f: np.ndarray  # (3,)
-    om_fd: np.ndarray  # (3,) Omega-dot_f [rad/s^2]
-    v_f: np.ndarray  # (3,) earth velocity, filtered
-    a_f: np.ndarray  # (3,) its derivative [m/s^2]
-    started: np.ndarray  # (1,) int64
-    q: np.ndarray  # (4,) scratch
-    qd: np.ndarray  # (4,) scratch
-    rate_sp: np.ndarray  # (3,) scratch
-    vel: np.ndarray  # (3,) scratch
-    nu: np.ndarray  # (3,) last virtual control [rad/s^2]
+    """U (3, n): actuator model, its filtered value u_f and derivative [rpm^2]; z (10, 4):
+    rows :data:`STATE_ROWS` (filtered rates, Omega-dot_f [rad/s^2], filtered earth
+    velocity, a_f [m/s^2], misc (started flag), scratch, nu [rad/s^2])."""
+
+    U: np.ndarray
+    z: np.ndarray
+
+    def __getattr__(self, name):
+        if name in STATE_ROWS:
+            row = self.z[STATE_ROWS.index(name)]
+            return row if name in ("q", "qd") else row[:3]
+        if name in ("u_act", "u_f", "u_fd"):
+            return self.U[("u_act", "u_f", "u_fd").index(name)]
+        raise AttributeError(name)
+
+    @property
+    def started(self):
+        return self.z[Z_MISC, :1]
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -142,31 +158,26 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                           f"(need 2 pi f dt <= 0.5, i.e. f <= {0.5 / (2 * math.pi * dt):.1f} Hz)",
                           field="filter_cutoff_hz", value=config.filter_cutoff_hz)
     pick = lambda k: np.asarray(getattr(config, k) if getattr(config, k) is not None else g[k], dtype=float)  # noqa: E731
-    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), np.asarray(vehicle.inertia_kgm2, float), B,
-                  float(vehicle.motor_time_constant_s), wn, float(config.filter_zeta), pick("K_rate"),
-                  pick("K_att"), pick("K_pos_p"), pick("K_pos_d"), float(config.yaw_weight),
-                  np.asarray(config.rate_max_dps, float) * math.pi / 180.0, math.radians(config.tilt_max_deg))
+    gains = np.vstack([pick("K_rate"), pick("K_att"), pick("K_pos_p"), pick("K_pos_d"),
+                       np.asarray(config.rate_max_dps, float) * math.pi / 180.0,
+                       np.asarray(vehicle.inertia_kgm2, float)])
+    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), float(vehicle.motor_time_constant_s), wn,
+                  float(config.filter_zeta), float(config.yaw_weight), math.radians(config.tilt_max_deg),
+                  np.ascontiguousarray(gains), B)
 
 
 def init_state(params: Params) -> State:
-    n = params.B.shape[1]
-    z = lambda k: np.zeros(k)  # noqa: E731
-    return State(z(n), z(n), z(n), z(3), z(3), z(3), z(3), np.zeros(1, np.int64), z(4), z(4), z(3), z(3), z(3))
+    return State(np.zeros((3, params.B.shape[1])), np.zeros((10, 4)))
 
 
 @kernel
 def reset(params, state):
-    for i in range(state.u_act.shape[0]):
-        state.u_act[i] = 0.0
-        state.u_f[i] = 0.0
-        state.u_fd[i] = 0.0
-    for i in range(3):
-        state.om_f[i] = 0.0
-        state.om_fd[i] = 0.0
-        state.v_f[i] = 0.0
-        state.a_f[i] = 0.0
-        state.nu[i] = 0.0
-    state.started[0] = 0
+    for i in range(state.U.shape[0]):
+        for j in range(state.U.shape[1]):
+            state.U[i, j] = 0.0
+    for i in range(state.z.shape[0]):
+        for j in range(4):
+            state.z[i, j] = 0.0
 
 
 @kernel
@@ -174,49 +185,54 @@ def step(params, state, t, dt, meas, ref, report, out):
     """One INDI step (module docstring). Writes out.wrench, out.att_d, out.diag =
     (e_p, e_q [rad/s], e_x, e_y, e_z [m])."""
     P = params
+    K = P.gains
     x = meas.x
     n = P.B.shape[1]
     B = P.B
     w = report.w
+    U = state.U
+    z = state.z
+    u_act = U[U_ACT]
+    u_f = U[U_F]
     # actuator state: telemetry where available, else the motor model on u_last
     a_m = 1.0 if P.motor_tau <= 0.0 else 1.0 - math.exp(-dt / P.motor_tau)
     for i in range(n):
         rpm = meas.rotor_rpm[i]
         if math.isfinite(rpm):
-            state.u_act[i] = rpm * rpm
+            u_act[i] = rpm * rpm
         else:
-            state.u_act[i] += a_m * (meas.u_last[i] - state.u_act[i])
-    q = state.q
+            u_act[i] += a_m * (meas.u_last[i] - u_act[i])
+    q = z[Z_Q]
     qa = q_from_euler(x[0], x[1], x[2])
     for i in range(4):
         q[i] = qa[i]
     c0, c1, c2, c3 = qmul(q[0], q[1], q[2], q[3], 0.0, x[3], x[4], x[5])
     _, v0, v1, v2 = qmul(c0, c1, c2, c3, q[0], -q[1], -q[2], -q[3])
-    vel = state.vel
+    vel = z[Z_VEL]
     vel[0] = v0
     vel[1] = v1
     vel[2] = v2
-    if state.started[0] == 0:
+    if z[Z_MISC, 0] == 0.0:
         for i in range(n):
-            state.u_f[i] = state.u_act[i]
-            state.u_fd[i] = 0.0
+            u_f[i] = u_act[i]
+            U[U_FD, i] = 0.0
         for i in range(3):
-            state.om_f[i] = x[6 + i]
-            state.om_fd[i] = 0.0
-            state.v_f[i] = vel[i]
-            state.a_f[i] = 0.0
-        state.started[0] = 1
+            z[Z_OM_F, i] = x[6 + i]
+            z[Z_OM_FD, i] = 0.0
+            z[Z_V_F, i] = vel[i]
+            z[Z_A_F, i] = 0.0
+        z[Z_MISC, 0] = 1.0
     # the same filter on actuators, gyro and velocity (synchronisation)
-    lowpass2_step(state.u_act, state.u_f, state.u_fd, P.wn, P.zeta, dt)
-    lowpass2_step(x[6:9], state.om_f, state.om_fd, P.wn, P.zeta, dt)
-    lowpass2_step(vel, state.v_f, state.a_f, P.wn, P.zeta, dt)
+    lowpass2_step(u_act, u_f, U[U_FD], P.wn, P.zeta, dt)
+    lowpass2_step(x[6:9], z[Z_OM_F], z[Z_OM_FD], P.wn, P.zeta, dt)
+    lowpass2_step(vel, z[Z_V_F], z[Z_A_F], P.wn, P.zeta, dt)
     # filtered wrench of the rotors: B W_rep u_f
     Ff = 0.0
     Lf = 0.0
     Mf = 0.0
     Nf = 0.0
     for j in range(n):
-        wu = w[j] * state.u_f[j]
+        wu = w[j] * u_f[j]
         Ff += B[0, j] * wu
         Lf += B[1, j] * wu
         Mf += B[2, j] * wu
@@ -224,38 +240,39 @@ def step(params, state, t, dt, meas, ref, report, out):
     # --- outer loop: PD on acceleration, incremental thrust vector
     ezb = q_dcm_z(q[0], q[1], q[2], q[3])
     m = P.mass
-    ac0 = ref[6] + P.K_pos_p[0] * (ref[0] - x[9]) + P.K_pos_d[0] * (ref[3] - vel[0])
-    ac1 = ref[7] + P.K_pos_p[1] * (ref[1] - x[10]) + P.K_pos_d[1] * (ref[4] - vel[1])
-    ac2 = ref[8] + P.K_pos_p[2] * (ref[2] - x[11]) + P.K_pos_d[2] * (ref[5] - vel[2])
-    da0 = m * (ac0 - state.a_f[0])
-    da1 = m * (ac1 - state.a_f[1])
-    da2 = m * (ac2 - state.a_f[2])
-    f0 = Ff * ezb[0] + da0
-    f1 = Ff * ezb[1] + da1
-    f2 = Ff * ezb[2] + da2
-    if state.started[0] == 1 and Ff > -1e-6:
-        # rotors still at rest: start from the hover thrust vector
+    ac0 = ref[6] + K[G_POS_P, 0] * (ref[0] - x[9]) + K[G_POS_D, 0] * (ref[3] - vel[0])
+    ac1 = ref[7] + K[G_POS_P, 1] * (ref[1] - x[10]) + K[G_POS_D, 1] * (ref[4] - vel[1])
+    ac2 = ref[8] + K[G_POS_P, 2] * (ref[2] - x[11]) + K[G_POS_D, 2] * (ref[5] - vel[2])
+    da0 = m * (ac0 - z[Z_A_F, 0])
+    da1 = m * (ac1 - z[Z_A_F, 1])
+    da2 = m * (ac2 - z[Z_A_F, 2])
+    if Ff > -1e-6:
+        # rotors at rest (no actuator state yet): start from the hover thrust vector
         f0 = da0
         f1 = da1
         f2 = -m * P.g + da2
+    else:
+        f0 = Ff * ezb[0] + da0
+        f1 = Ff * ezb[1] + da1
+        f2 = Ff * ezb[2] + da2
     fn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     bz0, bz1, bz2 = _limit_tilt(-f0 / fn, -f1 / fn, -f2 / fn, P.tilt_max)
-    qd = state.qd
+    qd = z[Z_QD]
     qq = q_from_body_z(bz0, bz1, bz2, ref[9])
     for i in range(4):
         qd[i] = qq[i]
-    Fz = Ff + da0 * ezb[0] + da1 * ezb[1] + da2 * ezb[2]
-    if Ff > -1e-6:
-        Fz = f0 * ezb[0] + f1 * ezb[1] + f2 * ezb[2]
+    # thrust along the current body z: F_z,f + m (a_c - a_f) . e_zb
+    Fz = f0 * ezb[0] + f1 * ezb[1] + f2 * ezb[2]
     # --- attitude and rates -> nu, then the INDI increment on the moments
-    rate_sp = state.rate_sp
-    attitude_rate_setpoint(q, qd, P.K_att, P.yaw_w, ref[10], P.rate_lim, rate_sp)
+    rate_sp = z[Z_RATE_SP]
+    attitude_rate_setpoint(q, qd, K[G_ATT], P.yaw_w, ref[10], K[G_RATE_LIM], rate_sp)
+    nu = z[Z_NU]
     for i in range(3):
-        state.nu[i] = P.K_rate[i] * (rate_sp[i] - x[6 + i])
+        nu[i] = K[G_RATE, i] * (rate_sp[i] - x[6 + i])
     out.wrench[0] = min(Fz, 0.0)
-    out.wrench[1] = Lf + P.inertia[0] * (state.nu[0] - state.om_fd[0])
-    out.wrench[2] = Mf + P.inertia[1] * (state.nu[1] - state.om_fd[1])
-    out.wrench[3] = Nf + P.inertia[2] * (state.nu[2] - state.om_fd[2])
+    out.wrench[1] = Lf + K[G_INERTIA, 0] * (nu[0] - z[Z_OM_FD, 0])
+    out.wrench[2] = Mf + K[G_INERTIA, 1] * (nu[1] - z[Z_OM_FD, 1])
+    out.wrench[3] = Nf + K[G_INERTIA, 2] * (nu[2] - z[Z_OM_FD, 2])
     ea = q_to_euler(qd[0], qd[1], qd[2], qd[3])
     out.att_d[0] = ea[0]
     out.att_d[1] = ea[1]
