@@ -4,13 +4,20 @@ Usage::
 
     .venv/bin/python benchmarks/bench_baselines.py [--steps 200000] [--repeats 5]
 
-For each baseline (``px4`` + ``seqdesat``, ``indi`` + ``wls``) a compiled loop feeds the
-controller a recorded sequence of measured states (hover in D4 noise with a 2 m/s wind
-step, flown beforehand by the test harness) and passes its wrench to the allocator, as
-the stage loop will. Reported: median ns per step over ``--repeats`` runs of the
-controller and allocator together and of each alone. The fault rows use the Table 4
-effectiveness of Cases 2 and 4 (the WLS active set then runs every step in Case 4).
-Target (issue 10): <= 1 us per 1-ms step for controller + allocator.
+Two measurements per baseline (``px4`` + ``seqdesat``, ``indi`` + ``wls``):
+
+* closed loop: the test harness (tests/control/baseline_harness.py) flies storm8 in hover
+  with D4 sensor noise and a 2 m/s wind step at t = 1 s, ``--steps`` steps of 1 ms; from
+  its time per step the time of the same loop without the stages (sensing + RK4 plant at
+  the hover trim) is subtracted: the stages' cost per step as a loop pays it;
+* alone: the controller fed a recorded sequence of measured states (with the hover trim
+  as u_last), and the allocator fed a fixed hover demand, each in a compiled loop. The
+  fault rows use the Table 4 effectiveness of Cases 2 and 4 (the WLS active set runs
+  every step in Case 4, where yaw is infeasible).
+
+Times are CPU time of the process (``time.process_time``), median of ``--repeats`` runs
+after one warm-up, so that other processes on a shared machine inflate them less than a
+wall clock. Target (issue 10): <= 1 us per 1-ms step for controller + allocator.
 """
 
 from __future__ import annotations
@@ -30,6 +37,19 @@ import baseline_harness as h  # noqa: E402
 from octoftc._numba import JIT_DISABLED, kernel  # noqa: E402
 from octoftc.allocation import seqdesat, wls  # noqa: E402
 from octoftc.control import indi, px4  # noqa: E402
+from octoftc.plant.dynamics import rk4_step  # noqa: E402
+
+
+@kernel
+def _loop_plant(x, n, dt, P, u, w, sigma, rng, xm):
+    work = (np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(5))
+    xn = np.zeros(12)
+    wind = np.zeros(6)
+    for k in range(n):
+        h._sense(x, sigma, rng, xm)
+        rk4_step(x, u, w, wind, P, dt, work, xn)
+        for j in range(12):
+            x[j] = xn[j]
 
 
 @kernel
@@ -70,11 +90,11 @@ def bench(kind: str, case: str, steps: int, repeats: int) -> dict:
     X = np.ascontiguousarray(traj[:, :12])
     loop = _loop_px4 if kind == "px4" else _loop_indi
     out = {}
-    for mode, name in ((0, "both"), (1, "controller"), (2, "allocator")):
+    for mode, name in ((1, "controller"), (2, "allocator")):
         times = []
         for _ in range(repeats + 1):
             s = h.setup(kind, w=CASES[case])
-            u = np.zeros(8)
+            u = s["trim"].copy()  # the controller alone sees the hover trim as u_last
             clip = np.zeros(8, np.int64)
             if mode == 2:  # the allocator alone: a fixed hover demand
                 s["cout"].wrench[:] = [-s["vehicle"].weight_N, 0.01, -0.01, 0.002]
@@ -86,6 +106,30 @@ def bench(kind: str, case: str, steps: int, repeats: int) -> dict:
     return out
 
 
+def closed_loop(kind: str, steps: int, repeats: int) -> tuple[float, float, int]:
+    """(ns per closed-loop step, ns per plant+sensing step, steps flown)."""
+    sigma = 3e-7**0.5
+    t_loop, t_plant = [], []
+    flown = 0
+    for _ in range(repeats + 1):
+        s = h.setup(kind)
+        x = np.zeros(12)
+        traj = np.empty((steps, 20))
+        nclip = np.zeros(1, np.int64)
+        wd = np.array([2.0, 0, 0, 0, 0, 0])
+        t0 = time.process_time()
+        flown = s["fly"](x, steps, 1e-3, s["P"], s["cp"], s["cs"], s["ap"], s["ast"], s["meas"], s["ref"], s["rep"],
+                         s["cout"], s["vehicle"].rotor_speed_sq_max, s["rep"].w.copy(), sigma,
+                         np.random.default_rng(0), 1000, wd, traj, nclip)
+        t_loop.append((time.process_time() - t0) / steps * 1e9)
+        x = np.zeros(12)
+        t0 = time.process_time()
+        _loop_plant(x, steps, 1e-3, s["P"], s["trim"], s["rep"].w.copy(), sigma, np.random.default_rng(0),
+                    np.zeros(12))
+        t_plant.append((time.process_time() - t0) / steps * 1e9)
+    return statistics.median(t_loop[1:]), statistics.median(t_plant[1:]), flown
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200_000)
@@ -93,11 +137,18 @@ def main() -> None:
     a = ap.parse_args()
     print(f"# bench_baselines: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
           f"JIT {'off' if JIT_DISABLED else 'on'}, {a.steps} steps x {a.repeats}")
-    print(f"{'baseline':<18}{'case':<9}{'ctrl+alloc ns':>15}{'ctrl ns':>10}{'alloc ns':>10}")
+    print("closed loop (healthy hover, wind step), ns per 1-ms step:")
+    print(f"{'baseline':<18}{'loop':>8}{'plant+sensing':>15}{'stages':>9}{'steps flown':>13}")
+    for kind, label in (("px4", "px4+seqdesat"), ("indi", "indi+wls")):
+        tl, tp, flown = closed_loop(kind, a.steps, a.repeats)
+        print(f"{label:<18}{tl:>8.0f}{tp:>15.0f}{tl - tp:>9.0f}{flown:>13d}")
+    print("alone, ns per call:")
+    print(f"{'baseline':<18}{'case':<9}{'ctrl ns':>10}{'alloc ns':>10}{'sum':>8}")
     for kind, label in (("px4", "px4+seqdesat"), ("indi", "indi+wls")):
         for case in CASES:
             r = bench(kind, case, a.steps, a.repeats)
-            print(f"{label:<18}{case:<9}{r['both']:>15.0f}{r['controller']:>10.0f}{r['allocator']:>10.0f}")
+            print(f"{label:<18}{case:<9}{r['controller']:>10.0f}{r['allocator']:>10.0f}"
+                  f"{r['controller'] + r['allocator']:>8.0f}")
 
 
 if __name__ == "__main__":

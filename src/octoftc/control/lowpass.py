@@ -20,8 +20,12 @@ def lowpass2_step(u, y, yd, wn, zeta, dt):
     w2 = wn * wn
     c = 2.0 * zeta * wn
     for i in range(u.shape[0]):
-        yd[i] += dt * (w2 * (u[i] - y[i]) - c * yd[i])
-        y[i] += dt * yd[i]
+        d = yd[i] + dt * (w2 * (u[i] - y[i]) - c * yd[i])
+        # flush to zero below 1e-150: a decaying state would otherwise reach subnormal
+        # numbers, which cost ~100x per operation on x86
+        yd[i] = d if abs(d) > 1e-150 else 0.0
+        v = y[i] + dt * yd[i]
+        y[i] = v if abs(v) > 1e-150 else 0.0
 
 
 @kernel
