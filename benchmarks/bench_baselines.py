@@ -114,13 +114,14 @@ def closed_loop(kind: str, steps: int, repeats: int) -> tuple[float, float, int]
     for _ in range(repeats + 1):
         s = h.setup(kind)
         x = np.zeros(12)
-        traj = np.empty((steps, 20))
+        traj = np.empty((steps, 23))
         nclip = np.zeros(1, np.int64)
         wd = np.array([2.0, 0, 0, 0, 0, 0])
         t0 = time.process_time()
         flown = s["fly"](x, steps, 1e-3, s["P"], s["cp"], s["cs"], s["ap"], s["ast"], s["meas"], s["ref"], s["rep"],
                          s["cout"], s["vehicle"].rotor_speed_sq_max, s["rep"].w.copy(), sigma,
-                         np.random.default_rng(0), 1000, wd, traj, nclip)
+                         np.random.default_rng(0), 1000, wd, traj, nclip, h.TrajParams(0.1, 0.0, 0.0, 0.0, 0.0), False,
+                         np.zeros((0, 6)))
         t_loop.append((time.process_time() - t0) / steps * 1e9)
         x = np.zeros(12)
         t0 = time.process_time()
