@@ -109,3 +109,27 @@ def test_rejects_a_wind_step():
     # angular step (gust rate 8 rad/s about x): the attitude returns
     traj, k, s = run("px4", T=4.0, wind_step=[0, 0, 0, 8.0, 0, 0], t_step=1.0, sigma=SIGMA)
     assert np.abs(traj[:, 0]).max() > 0.01 and abs(traj[-1, 0]) < 0.2 * np.abs(traj[:, 0]).max()
+
+
+def test_same_results_with_the_jit_disabled():
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import json, sys; sys.path.insert(0, %r); import baseline_harness as h\n"
+            "out = {}\n"
+            "for kind in ('px4', 'indi'):\n"
+            "    tr, k, s = h.run(kind, T=0.15, wind_step=[2, 0, 0, 1, 0, 0], t_step=0.05, sigma=3e-7**0.5)\n"
+            "    out[kind] = tr[-1, :20].tolist()\n"
+            "print(json.dumps(out))\n") % str(Path(__file__).parent)
+    env = dict(os.environ)
+    res = {}
+    for jit in ("0", "1"):
+        env["NUMBA_DISABLE_JIT"] = jit
+        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr
+        res[jit] = json.loads(p.stdout.strip().splitlines()[-1])
+    for kind in ("px4", "indi"):
+        np.testing.assert_allclose(res["1"][kind], res["0"][kind], rtol=1e-9, atol=1e-12)
