@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from baseline_harness import run
-from octoftc.control import indi
+from octoftc.allocation import seqdesat, wls
+from octoftc.control import indi, px4
 from octoftc.plant.geometry import effectiveness_matrix
 from octoftc.plant.vehicle import load_vehicle
 from octoftc.sim.contracts import REF_SIZE, new_controller_output, new_measured, new_report
@@ -86,3 +87,28 @@ def test_rejects_a_wind_step_and_a_gust_moment():
     assert e[-1] < 0.05 * e.max()
     traj, k, s = run("indi", T=3.0, wind_step=[0, 0, 0, 8.0, 0, 0], t_step=1.0, sigma=SIGMA)
     assert np.abs(traj[:, 0]).max() > 1e-3 and abs(traj[-1, 0]) < 0.1 * np.abs(traj[:, 0]).max()
+
+
+def test_actuator_state_from_esc_telemetry_when_available():
+    v = load_vehicle("storm8")
+    B = effectiveness_matrix(v)
+    p = indi.build(indi.Config(), v, 1e-3, B)
+    s = indi.init_state(p)
+    meas = new_measured(8)
+    meas.u_last[:] = 1.0e7
+    meas.rotor_rpm[:] = np.nan
+    meas.rotor_rpm[2] = 5000.0
+    indi.step(p, s, 0.0, 1e-3, meas, np.zeros(REF_SIZE), new_report(8), new_controller_output())
+    assert s.u_act[2] == 5000.0**2
+    np.testing.assert_array_equal(np.delete(s.u_act, 2), 1.0e7)
+
+
+def test_reset_kernels_restore_the_initial_state():
+    for kind, ctrl, alloc in (("px4", px4, seqdesat), ("indi", indi, wls)):
+        _, _, s = run(kind, T=0.2, wind_step=[1, 0, 0, 1, 0, 0], t_step=0.05)
+        ctrl.reset(s["cp"], s["cs"])
+        alloc.reset(s["ap"], s["ast"])
+        fresh_c = ctrl.init_state(s["cp"])
+        for a, b in zip(s["cs"], fresh_c):
+            np.testing.assert_array_equal(a, b)
+        assert s["ast"].n_recompute[0] == 0 and np.all(s["ast"].allocated == 0)
