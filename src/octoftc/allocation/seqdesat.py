@@ -35,8 +35,10 @@ State.n_recompute (1,) counts mix recomputations (one per report version seen).
 
 from __future__ import annotations
 
+from ..scenarios.stage_config import StageConfig
+
 import math
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -49,10 +51,10 @@ ROWS = ("F_z", "L", "M", "N")
 PRIORITY_ORDER = (0, 1, 2, 3)
 
 
-class Config(BaseModel):
+class Config(StageConfig):
     """``MC_AIRMODE`` (only 0 is implemented: PX4's default) and the axis-drop tolerance."""
 
-    model_config = ConfigDict(extra="forbid")
+    kind: Literal["seqdesat"] = "seqdesat"
 
     MC_AIRMODE: int = Field(0, ge=0, le=0)
     axis_drop_tol: float = Field(0.05, gt=0.0, lt=1.0)

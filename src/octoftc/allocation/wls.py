@@ -26,8 +26,10 @@ iterations of the last step.
 
 from __future__ import annotations
 
+from ..scenarios.stage_config import StageConfig
+
 import math
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -36,8 +38,9 @@ from .._numba import kernel
 from ..errors import ShapeError
 
 
-class Config(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class Config(StageConfig):
+
+    kind: Literal["wls"] = "wls"
 
     priorities: tuple[float, float, float, float] = (100.0, 1000.0, 1000.0, 1.0)
     gamma: float = Field(1e6, gt=0.0)

@@ -151,11 +151,19 @@ def _new_state(prep: Prepared, seed: int) -> L.LoopState:
         k=i64(0), status=i64(L.RUNNING), fail_t=np.zeros(1), fail_idx=i64(-1), fail_val=np.zeros(1),
         x=np.zeros(12), xn=np.zeros(12), work=rk4_work(), xw=xw, wbuf=np.zeros(lp.D.Ld.shape[1]), y6=np.zeros(6),
         wind_b=np.zeros(6), Rt=np.zeros((3, 3)), rng_wind=rng_wind, rng_noise=rng_noise, rng_telem=rng_telem,
-        meas=new_measured(n), report=new_report(n), mode_version=i64(-1), ref=np.zeros(11),
+        meas=_measured_at_hover(prep), report=new_report(n), mode_version=i64(-1), ref=np.zeros(11),
         cout=new_controller_output(), u=np.zeros(n), u_app=np.zeros(n), speed_rpm=np.zeros(n), speed_act=np.zeros(n),
         w_true=np.ones(n), w_plant=np.ones(n), telem_buf=np.zeros((lp.telem.delay + 1, n)), f5=np.zeros(5),
         acc=R.new_accumulators(n), clip=np.zeros(n, np.int64), log=np.full((prep.n_log, prep.n_channels), np.nan),
         i_log=i64(0))
+
+
+def _measured_at_hover(prep: Prepared):
+    """The sensors' record at t = 0: the vehicle starts in a level hover, so the last
+    commands are the healthy hover speeds (incremental controllers, INDI, build on them)."""
+    m = new_measured(prep.vehicle.n_rotors)
+    m.u_last[:] = prep.vehicle.hover_speed_rpm ** 2
+    return m
 
 
 def _context(prep: Prepared, seed: int) -> L.Context:

@@ -25,6 +25,8 @@ from ..errors import ConfigError
 #: name -> module path, per stage. A new kind: one module, one line.
 CONTROLLERS = {
     "smc": "octoftc.control.smc",
+    "px4": "octoftc.control.px4",
+    "indi": "octoftc.control.indi",
 }
 FDI_KINDS = {
     "oracle": "octoftc.estimation.oracle",
@@ -32,6 +34,8 @@ FDI_KINDS = {
 ALLOCATORS = {
     "joint": "octoftc.allocation.pinv:joint",
     "blocks": "octoftc.allocation.pinv:blocks",
+    "seqdesat": "octoftc.allocation.seqdesat",
+    "wls": "octoftc.allocation.wls",
 }
 STAGES = {"controller": CONTROLLERS, "fdi": FDI_KINDS, "allocation": ALLOCATORS}
 

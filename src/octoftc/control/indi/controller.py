@@ -31,8 +31,10 @@ limited to ``tilt_max_deg``; q_d from e_zb,d and psi_d.
 
 from __future__ import annotations
 
+from ...scenarios.stage_config import StageConfig
+
 import math
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -44,10 +46,10 @@ from ..px4.attitude import attitude_rate_setpoint, q_dcm_z, q_from_body_z, q_fro
 from ..px4.controller import _limit_tilt
 
 
-class Config(BaseModel):
+class Config(StageConfig):
     """Gains in accelerations (INDI inverts the inertia); None = from :func:`indi_gains`."""
 
-    model_config = ConfigDict(extra="forbid")
+    kind: Literal["indi"] = "indi"
 
     filter_cutoff_hz: float = Field(20.0, gt=0.0)
     filter_zeta: float = Field(0.7071, gt=0.0)

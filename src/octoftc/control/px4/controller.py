@@ -29,8 +29,10 @@ wiring between the controller's and the allocator's states is needed.
 
 from __future__ import annotations
 
+from ...scenarios.stage_config import StageConfig
+
 import math
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -44,11 +46,11 @@ from .attitude import attitude_rate_setpoint, q_from_body_z, q_from_euler, q_to_
 DEG = math.pi / 180.0
 
 
-class Config(BaseModel):
+class Config(StageConfig):
     """PX4 parameters (names and defaults of PX4 v1.15 parameter reference) and the few
     octoftc additions (lower case). Angles in degrees where PX4 uses degrees."""
 
-    model_config = ConfigDict(extra="forbid")
+    kind: Literal["px4"] = "px4"
 
     MPC_XY_P: float = Field(0.95, ge=0.0)
     MPC_Z_P: float = Field(1.0, ge=0.0)
