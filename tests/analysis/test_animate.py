@@ -120,22 +120,21 @@ def test_load_run_fdi_from_scenario_and_from_channels(run_dir, tmp_path):
 
     run = A.load_run(run_dir)
     w = np.asarray(run.scenario.faults.effectiveness)
-    assert run.fdi_source.startswith("scenario")
+    assert run.fdi_source == "fdi_w channels"  # the loop logs the report
     before, between, after = run.t < 0.5, (run.t >= 0.5) & (run.t < 0.7), run.t >= 0.7
     assert np.all(run.w_true[before] == 1.0) and np.all(run.w_true[between | after] == w)
     assert np.all(run.w_fdi[before | between] == 1.0) and np.all(run.w_fdi[after] == w)
-    # channels fdi_w1..n win when present
-    d2 = tmp_path / "with_fdi"
+    # without the fdi_w1..n channels (an older run) the report is rebuilt from the scenario
+    d2 = tmp_path / "without_fdi"
     shutil.copytree(run_dir, d2)
     with xr.open_dataset(d2 / "timeseries.nc", engine="h5netcdf") as ds:
         ds = ds.load()
-    for i in range(N):
-        ds[f"fdi_w{i + 1}"] = ("time", np.full(ds.sizes["time"], 0.25 + 0.05 * i), {"units": "1"})
+    ds = ds.drop_vars([f"fdi_w{i + 1}" for i in range(N)])
     (d2 / "timeseries.nc").unlink()
     ds.to_netcdf(d2 / "timeseries.nc", engine="h5netcdf")
     run2 = A.load_run(d2)
-    assert run2.fdi_source == "fdi_w channels"
-    np.testing.assert_allclose(run2.w_fdi[10], 0.25 + 0.05 * np.arange(N), rtol=1e-6)
+    assert run2.fdi_source.startswith("scenario")
+    np.testing.assert_array_equal(run2.w_fdi, run.w_fdi)
 
 
 @pytest.mark.parametrize("suffix", ["gif", "mp4"])

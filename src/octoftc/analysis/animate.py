@@ -495,9 +495,9 @@ def load_run(run_dir: str | Path) -> RunData:
         w_fdi = w_fdi[ok]
         src = "fdi_w channels"
     else:
-        rep = np.asarray(sc.fdi.reported_effectiveness if sc.fdi.reported_effectiveness is not None else w_after,
+        rep = np.asarray(getattr(sc.fdi, 'reported_effectiveness', None) if getattr(sc.fdi, 'reported_effectiveness', None) is not None else w_after,
                          float)
-        w_fdi = np.where((t >= sc.faults.onset_s + sc.fdi.delay_s)[:, None], rep[None, :], 1.0)
+        w_fdi = np.where((t >= sc.faults.onset_s + getattr(sc.fdi, 'delay_s', 0.0))[:, None], rep[None, :], 1.0)
         src = "scenario: onset\n+ FDI delay"
     return RunData(t=t, x=x, speed=speed, desired=desired, mode=mode, w_true=w_true, w_fdi=w_fdi, fdi_source=src,
                    vehicle=veh, scenario=sc, metrics=metrics)

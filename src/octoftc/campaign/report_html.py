@@ -273,8 +273,8 @@ def _filter_values(df) -> list[tuple[str, str, list]]:
         if col not in df.columns:
             continue
         vals = sorted(v for v in df[col].dropna().unique())
-        if not vals:
-            continue
+        if not vals or (col in ("fdi", "controller") and len(vals) < 2):  # a detector/controller filter only
+            continue                                                      # when the sweep compares several
         out.append((col, label, [(v, fmt.format(v)) for v in vals]))
     return out
 

@@ -10,7 +10,7 @@ import numpy as np
 import typer
 
 from ..errors import ConfigError
-from . import EXIT_DIVERGED, app, fail_invalid, resolve
+from . import EXIT_DIVERGED, EXIT_INTERRUPTED, app, fail_invalid, resolve
 
 
 @app.command()
@@ -33,6 +33,34 @@ def check_design(sc) -> None:
 
 
 check_budget = check_design
+
+
+#: Steps per advance when flying from the CLI: short enough that a signal is seen within
+#: well under a second (10 000 steps take 5-20 ms), long enough to cost nothing.
+CHUNK_STEPS = 10_000
+
+
+def fly_interruptibly(sc):
+    """Fly ``sc`` in chunks; SIGINT or SIGTERM stops it between two chunks (within a few
+    milliseconds) and returns the partial result (``SimResult.partial`` is True)."""
+    import signal
+
+    from ..sim.engine import Simulator
+
+    stop = []
+
+    def handler(signum, frame):
+        stop.append(signum)
+
+    old = {s_: signal.signal(s_, handler) for s_ in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        sim = Simulator(sc)
+        while not sim.done and not stop:
+            sim.advance(CHUNK_STEPS)
+        return sim.result()
+    finally:
+        for s_, h in old.items():
+            signal.signal(s_, h)
 
 
 def _fmt(v, spec: str) -> str:
@@ -78,7 +106,7 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
     except ConfigError as exc:
         fail_invalid(exc)
     typer.echo(f"flying {sc.name} for {sc.duration_s:g} s at dt = {sc.dt_s:g} s (seed {sc.seed}) ...")
-    res = simulate(sc)
+    res = fly_interruptibly(sc)
     try:
         m = write_run(res, out, plots=not no_plots, overwrite=overwrite)
     except ConfigError as exc:  # the folder appeared while flying
@@ -98,6 +126,11 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
                    f"outer s max {_fmt(m['outer_s_max'], '.3g')}")
     else:
         typer.echo(f"  stopped at t = {res.failure['time_s']:.3f} s: {res.failure['reason']}", err=True)
+    if res.partial:
+        typer.echo(f"  INTERRUPTED at t = {res.steps * sc.dt_s:.3f} s: partial results (metrics.json: partial = true)",
+                   err=True)
+        typer.echo(f"  wrote {out}/")
+        raise typer.Exit(EXIT_INTERRUPTED)
     if m.get("non_finite"):
         typer.echo(f"  non-finite metrics written as null: {', '.join(m['non_finite'])}", err=True)
     typer.echo(f"  wrote {out}/")
