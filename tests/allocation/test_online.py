@@ -73,7 +73,8 @@ def test_online_allocation_on_every_report_of_the_255_sets(storm8, B_storm8, lev
         else:
             acc = tau[1:3] / np.array(I[:2])
             assert tau[0] == pytest.approx(d[0], rel=1e-9)
-            np.testing.assert_allclose(acc, axis * (axis @ d[2:4]), rtol=1e-7, atol=1e-9)
+            # the kept axis is met; across it the pair's thrust may make a moment (unless opposite)
+            assert axis @ acc == pytest.approx(axis @ d[2:4], rel=1e-7, abs=1e-9)
     assert st.n_updates[0] == 255
 
 
