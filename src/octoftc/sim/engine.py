@@ -226,12 +226,16 @@ class SimResult:
                "completed": bool(self.completed), "failure": self.failure, "partial": bool(self.partial),
                "mode": R.mode_at_end(self.raw_metrics), "healthy_rotors": self.report["healthy_rotors"], **num,
                "wall_time_s": float(self.wall_time_s), "compile_time_s": float(self.compile_time_s)}
+        F = fault_params(sc, self.vehicle.n_rotors)
+        events = R.fdi_events(self.raw_metrics, self.vehicle.n_rotors, F.onset_s, F.w_final)
+        out["fdi"] = {"kind": sc.fdi.kind, "events": events, "false_alarms": num["fdi_false_alarms"],
+                      "effectiveness_rms_error": [e["effectiveness_rms_error"] for e in events]}
         return {k: out[k] for k in METRIC_KEYS}
 
 
 #: The keys of metrics.json, in order.
 METRIC_KEYS = ("scenario", "seed", "duration_s", "dt_s", "completed", "failure", "partial", "mode", "healthy_rotors",
-               *R.METRIC_NAMES, "wall_time_s", "compile_time_s")
+               *R.METRIC_NAMES, "fdi", "wall_time_s", "compile_time_s")
 
 
 def _failure(sc: Scenario, status: int, t_fail: float, idx: int, val: float) -> dict | None:

@@ -289,6 +289,26 @@ def _run(c, n_steps, u_ext, external):
             if t >= lp.t_half:
                 acc[R.ACC_ROTOR + i] += om
             acc[R.ACC_ROTOR + n + i] = max(acc[R.ACC_ROTOR + n + i], om)
+        # FDI scored against the truth: detection, isolation, false alarms, estimate error
+        fb = R.ACC_FIXED
+        for i in range(n):
+            faulty = S.w_true[i] < 1.0
+            flag = report.w[i] < 1.0
+            if faulty:
+                acc[fb + R.ACC_B_FAULTED * n + i] = 1.0
+            if flag and not faulty and acc[fb + R.ACC_B_FLAG * n + i] == 0.0:
+                acc[R.ACC_FDI_FALSE] += 1.0
+            acc[fb + R.ACC_B_FLAG * n + i] = 1.0 if flag else 0.0
+            if faulty and flag and acc[fb + R.ACC_B_DELAY * n + i] < 0.0:
+                acc[fb + R.ACC_B_DELAY * n + i] = t - lp.F.onset_s[i]
+                for j in range(n):
+                    if j != i and report.w[j] < 1.0 and S.w_true[j] >= 1.0:
+                        acc[fb + R.ACC_B_WRONG * n + i] = 1.0
+            dly = acc[fb + R.ACC_B_DELAY * n + i]
+            if dly >= 0.0 and t >= lp.F.onset_s[i] + dly + R.FDI_SETTLE_S:
+                e = report.w_hat[i] - S.w_true[i]
+                acc[fb + R.ACC_B_ERR_SQ * n + i] += e * e
+                acc[fb + R.ACC_B_ERR_N * n + i] += 1.0
         if lp.log_every > 0 and k % lp.log_every == 0 and S.i_log[0] < log.shape[0]:
             row = log[S.i_log[0]]
             row[R.LOG_T] = t

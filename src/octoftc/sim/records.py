@@ -113,7 +113,15 @@ ACCUMULATORS = (
     ("n_after", 1), ("pos_sq", 1), ("pos_max", 1), ("z_sq", 1), ("s_in_max", 1), ("s_out_max", 1), ("r_sum", 1),
     ("r_abs_max", 1), ("phid_sum", 1), ("thetad_sum", 1), ("tilt_sq", 1), ("tilt_max", 1), ("wind_max", 1),
     ("gust_max", 1), ("sat_steps", 1), ("steps", 1), ("n_half", 1), ("mode_steps", 4), ("mode_last", 1),
+    ("fdi_false_alarms", 1),
     ("rotor_sum_half", "n"), ("rotor_max", "n"),
+    # FDI scoring against the truth (the loop knows it; the FDI stage does not):
+    ("fdi_faulted", "n"),  # 1 once the rotor's true effectiveness dropped below 1
+    ("fdi_delay", "n"),  # detection delay [s] after the true onset (-1 = not detected)
+    ("fdi_wrong", "n"),  # 1 if a healthy rotor was also flagged when this one was detected
+    ("fdi_flag", "n"),  # 1 while the report flags the rotor (w < 1)
+    ("fdi_err_sq", "n"),  # sum of (w_hat - w_true)^2 from 1 s after detection
+    ("fdi_err_n", "n"),
 )
 _a = 0
 ACC_OFFSET: dict[str, int] = {}
@@ -142,7 +150,18 @@ ACC_STEPS = ACC_OFFSET["steps"]
 ACC_N_HALF = ACC_OFFSET["n_half"]
 ACC_MODE_STEPS = ACC_OFFSET["mode_steps"]
 ACC_MODE_LAST = ACC_OFFSET["mode_last"]
+ACC_FDI_FALSE = ACC_OFFSET["fdi_false_alarms"]
 ACC_ROTOR = ACC_FIXED  # then n sums (second half), then n maxima (whole run)
+_per_rotor = [name for name, size in ACCUMULATORS if size == "n"]
+#: block index of each per-rotor accumulator: slot = ACC_FIXED + block * n + i
+ACC_B_FAULTED = _per_rotor.index("fdi_faulted")
+ACC_B_DELAY = _per_rotor.index("fdi_delay")
+ACC_B_WRONG = _per_rotor.index("fdi_wrong")
+ACC_B_FLAG = _per_rotor.index("fdi_flag")
+ACC_B_ERR_SQ = _per_rotor.index("fdi_err_sq")
+ACC_B_ERR_N = _per_rotor.index("fdi_err_n")
+#: the effectiveness error is scored from this long after the detection [s] (issue 8: 1 s)
+FDI_SETTLE_S = 1.0
 
 
 def accumulator_size(n_rotors: int) -> int:
@@ -152,7 +171,12 @@ def accumulator_size(n_rotors: int) -> int:
 def new_accumulators(n_rotors: int) -> np.ndarray:
     acc = np.zeros(accumulator_size(n_rotors))
     acc[ACC_MODE_LAST] = -1.0
+    acc[ACC_FIXED + ACC_B_DELAY * n_rotors: ACC_FIXED + (ACC_B_DELAY + 1) * n_rotors] = -1.0
     return acc
+
+
+def _rotor_block(acc, block: int, n: int) -> np.ndarray:
+    return acc[ACC_FIXED + block * n: ACC_FIXED + (block + 1) * n]
 
 
 # ---------------------------------------------------------------------------------------
@@ -215,8 +239,38 @@ METRICS = (
     Metric("mode_no_yaw_s", "s", "f64", "time flown in no-yaw mode", None),
     Metric("mode_roll_only_s", "s", "f64", "time flown in roll-only mode", None),
     Metric("mode_none_s", "s", "f64", "time flown with no mode", None),
+    Metric("fdi_faults", "1", "i64", "rotors whose true effectiveness fell below 1",
+           lambda a, n: int(_rotor_block(a, ACC_B_FAULTED, n).sum())),
+    Metric("fdi_detected", "1", "i64", "of those, how many the report flagged",
+           lambda a, n: int(((_rotor_block(a, ACC_B_DELAY, n) >= 0) & (_rotor_block(a, ACC_B_FAULTED, n) > 0)).sum())),
+    Metric("fdi_isolated", "1", "i64", "of those, how many with no healthy rotor flagged at the detection",
+           lambda a, n: int(((_rotor_block(a, ACC_B_DELAY, n) >= 0) & (_rotor_block(a, ACC_B_WRONG, n) == 0)).sum())),
+    Metric("fdi_delay_max_s", "s", "f64", "largest detection delay of the detected faults",
+           lambda a, n: float(_rotor_block(a, ACC_B_DELAY, n).max()) if (_rotor_block(a, ACC_B_DELAY, n) >= 0).any()
+           else None),
+    Metric("fdi_false_alarms", "1", "i64", "reports of a rotor that was healthy at that time (rising edges)",
+           lambda a, n: int(a[ACC_FDI_FALSE])),
     Metric("steps", "1", "i64", "steps flown", lambda a, n: int(a[ACC_STEPS])),
 )
+
+
+def fdi_events(acc: np.ndarray, n: int, onset_s, fault_w) -> list[dict]:
+    """One record per true fault (metrics.json ``fdi.events``)."""
+    delay = _rotor_block(acc, ACC_B_DELAY, n)
+    faulted = _rotor_block(acc, ACC_B_FAULTED, n)
+    wrong = _rotor_block(acc, ACC_B_WRONG, n)
+    sq, cnt = _rotor_block(acc, ACC_B_ERR_SQ, n), _rotor_block(acc, ACC_B_ERR_N, n)
+    out = []
+    for i in range(n):
+        if faulted[i] <= 0:
+            continue
+        det = delay[i] >= 0
+        out.append({"rotor": i + 1, "onset_s": float(onset_s[i]), "effectiveness": float(fault_w[i]),
+                    "detected_s": float(onset_s[i] + delay[i]) if det else None,
+                    "delay_s": float(delay[i]) if det else None,
+                    "isolated_correctly": bool(det and wrong[i] == 0),
+                    "effectiveness_rms_error": float(math.sqrt(sq[i] / cnt[i])) if cnt[i] > 0 else None})
+    return out
 METRIC_NAMES = tuple(m.key for m in METRICS)
 
 
