@@ -1,0 +1,221 @@
+"""The one decision layer of every FDI detector: raw estimate w_hat in, reported w out.
+
+Every detector (``kalman``, ``smo``, ``thrust-balance``) produces a raw effectiveness
+estimate ``w_hat`` (n,) in [0, 1] and, optionally, a per-rotor isolation score. This module
+turns them into the report the allocator reads (``report.w``), per rotor, with one state
+machine::
+
+    HEALTHY --(w_hat < w_on, score >= score_on, for dwell_on_s)--> PARTIAL  (report w_hat, quantised)
+    HEALTHY/PARTIAL --(w_hat < w_total for dwell_total_s)-------> TOTAL    (report 0, latched)
+    PARTIAL --(w_hat > w_off for dwell_off_s)--------------------> HEALTHY  (report 1)
+
+* thresholds with hysteresis: ``w_on < w_off`` (enter below w_on, leave above w_off);
+* persistence: a condition must hold for ``dwell_*_s`` without interruption (a counter in
+  steps; any step that breaks it resets the counter);
+* latching: a total loss is never revoked (``latch_total = True``), so a rotor that the
+  allocator then switches off (and that no longer shows in the motion) stays reported failed;
+* quantisation of partial losses: on entering PARTIAL the report is w_hat rounded to
+  ``quantum``; afterwards it is updated only when w_hat has *settled* (its change over the
+  last ``settle_s`` is below ``quantum``) and differs from the report by more than ``quantum``.
+  The allocator's matrix is therefore recomputed a few times per fault, not every step;
+* healthy set: rotors whose report is > 0. The loop computes mode and axis from it (D8/D9)
+  whenever ``report.version`` changes; this layer writes ``report.w``, ``report.w_hat`` and
+  bumps ``report.version[0]``; it never touches ``report.mode`` / ``report.axis``.
+
+The score gate (``score_on``) lets a detector say "this rotor is the one that explains the
+residual" (e.g. the Kalman detector's single-rotor likelihood ratio); with ``score_on = 0``
+the gate is open and only w_hat decides.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from .._numba import kernel
+
+HEALTHY, PARTIAL, TOTAL = 0, 1, 2
+
+
+class DecisionConfig(BaseModel):
+    """Thresholds of the decision layer (a sub-table ``[fdi.decision]`` of every detector)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    w_on: float = Field(0.9, gt=0.0, lt=1.0, allow_inf_nan=False,
+                        description="a rotor is reported faulty when w_hat stays below this")
+    w_off: float = Field(0.95, gt=0.0, le=1.0, allow_inf_nan=False,
+                         description="a partial fault is cleared when w_hat stays above this (> w_on)")
+    w_total: float = Field(0.25, ge=0.0, lt=1.0, allow_inf_nan=False,
+                           description="below this for dwell_total_s the rotor is reported lost (0), latched")
+    dwell_on_s: float = Field(0.01, ge=0.0, le=5.0, allow_inf_nan=False, description="persistence to enter [s]")
+    dwell_total_s: float = Field(0.01, ge=0.0, le=5.0, allow_inf_nan=False,
+                                 description="persistence to declare a total loss [s]")
+    dwell_off_s: float = Field(0.3, ge=0.0, le=30.0, allow_inf_nan=False, description="persistence to clear [s]")
+    quantum: float = Field(0.02, gt=0.0, le=0.5, allow_inf_nan=False,
+                           description="partial losses are reported on this grid and updated by more than it")
+    settle_s: float = Field(0.1, ge=0.0, le=5.0, allow_inf_nan=False,
+                            description="w_hat must move less than quantum over this window to update the report")
+    latch_total: bool = Field(True, description="a total loss is never cleared")
+    score_on: float = Field(0.0, ge=0.0, le=1e9, allow_inf_nan=False,
+                            description="detector score needed to enter a fault (0 = no gate)")
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.w_off > self.w_on:
+            raise ValueError(f"w_off = {self.w_off} must exceed w_on = {self.w_on} (hysteresis)")
+        if not self.w_total < self.w_on:
+            raise ValueError(f"w_total = {self.w_total} must be below w_on = {self.w_on}")
+        return self
+
+
+class DecisionParams(NamedTuple):
+    w_on: float
+    w_off: float
+    w_total: float
+    n_on: int  # steps
+    n_total: int
+    n_off: int
+    quantum: float
+    n_settle: int
+    latch_total: bool
+    score_on: float
+
+
+class DecisionState(NamedTuple):
+    """status (n,) int64 HEALTHY/PARTIAL/TOTAL; counters (n,) int64 of the running dwell
+    conditions; hist (n_settle + 1, n) ring of past w_hat (settling test); hist_k (1,) int64;
+    score (n,): the detector writes its per-rotor score here before calling :func:`decide`."""
+
+    status: np.ndarray
+    c_on: np.ndarray
+    c_total: np.ndarray
+    c_off: np.ndarray
+    hist: np.ndarray
+    hist_k: np.ndarray
+    score: np.ndarray
+
+
+def _steps(s: float, dt: float) -> int:
+    return max(1, int(math.ceil(s / dt - 1e-9)))
+
+
+def build_decision(cfg: DecisionConfig, dt: float) -> DecisionParams:
+    return DecisionParams(float(cfg.w_on), float(cfg.w_off), float(cfg.w_total), _steps(cfg.dwell_on_s, dt),
+                          _steps(cfg.dwell_total_s, dt), _steps(cfg.dwell_off_s, dt), float(cfg.quantum),
+                          _steps(cfg.settle_s, dt), bool(cfg.latch_total), float(cfg.score_on))
+
+
+def init_decision(dp: DecisionParams, n: int) -> DecisionState:
+    z = np.zeros(n, np.int64)
+    return DecisionState(z.copy(), z.copy(), z.copy(), z.copy(), np.ones((dp.n_settle + 1, n)),
+                         np.zeros(1, np.int64), np.zeros(n))
+
+
+@kernel
+def reset_decision(dp, ds):
+    ds.status[:] = 0
+    ds.c_on[:] = 0
+    ds.c_total[:] = 0
+    ds.c_off[:] = 0
+    ds.hist[:, :] = 1.0
+    ds.hist_k[0] = 0
+    ds.score[:] = 0.0
+
+
+@kernel
+def _quantise(v, q):
+    return min(1.0, max(0.0, q * math.floor(v / q + 0.5)))
+
+
+@kernel
+def decide(dp, ds, w_hat, t, report):
+    """One step of the decision layer (module docstring): writes ``report.w`` and
+    ``report.w_hat`` and bumps ``report.version[0]`` when ``report.w`` changed.
+
+    Parameters
+    ----------
+    dp : DecisionParams;  ds : DecisionState (``ds.score`` filled by the detector)
+    w_hat : (n,) raw estimate in [0, 1];  t : time [s] (unused, kept for the log/contract)
+    report : contracts.Report
+
+    Returns
+    -------
+    bool : True if the report changed this step.
+    """
+    n = w_hat.shape[0]
+    H = ds.hist.shape[0]
+    k = ds.hist_k[0]
+    slot = k % H
+    old = (k + 1) % H  # the oldest entry once the ring is full
+    for i in range(n):
+        ds.hist[slot, i] = w_hat[i]
+    ds.hist_k[0] = k + 1
+    full = k + 1 >= H
+    changed = False
+    for i in range(n):
+        wh = w_hat[i]
+        report.w_hat[i] = wh
+        st = ds.status[i]
+        if st == 2:  # TOTAL, latched
+            if dp.latch_total:
+                continue
+        gate = ds.score[i] >= dp.score_on
+        # total-loss dwell
+        if wh < dp.w_total and (gate or st != 0):
+            ds.c_total[i] += 1
+        else:
+            ds.c_total[i] = 0
+        if ds.c_total[i] >= dp.n_total and st != 2:
+            ds.status[i] = 2
+            if report.w[i] != 0.0:
+                report.w[i] = 0.0
+                changed = True
+            ds.c_on[i] = 0
+            ds.c_off[i] = 0
+            continue
+        if st == 0:
+            if wh < dp.w_on and gate:
+                ds.c_on[i] += 1
+            else:
+                ds.c_on[i] = 0
+            if ds.c_on[i] >= dp.n_on:
+                ds.status[i] = 1
+                ds.c_on[i] = 0
+                v = min(_quantise(wh, dp.quantum), dp.w_on)
+                if report.w[i] != v:
+                    report.w[i] = v
+                    changed = True
+        elif st == 1:
+            if wh > dp.w_off:
+                ds.c_off[i] += 1
+            else:
+                ds.c_off[i] = 0
+            if ds.c_off[i] >= dp.n_off:
+                ds.status[i] = 0
+                ds.c_off[i] = 0
+                if report.w[i] != 1.0:
+                    report.w[i] = 1.0
+                    changed = True
+                continue
+            if full and abs(wh - ds.hist[old, i]) < dp.quantum and abs(wh - report.w[i]) > dp.quantum:
+                v = _quantise(wh, dp.quantum)
+                if report.w[i] != v:
+                    report.w[i] = v
+                    changed = True
+        else:  # TOTAL and not latched: clear like a partial
+            if wh > dp.w_off:
+                ds.c_off[i] += 1
+            else:
+                ds.c_off[i] = 0
+            if ds.c_off[i] >= dp.n_off:
+                ds.status[i] = 0
+                ds.c_off[i] = 0
+                report.w[i] = 1.0
+                changed = True
+    if changed:
+        report.version[0] += 1
+    return changed

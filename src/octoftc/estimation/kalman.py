@@ -1,0 +1,310 @@
+"""``kalman``: rotor effectiveness as slowly varying Kalman states, from the rigid-body residual.
+
+Inputs used: the measured 12-state (``meas.x``: rates p, q, r, body velocities U, V, W,
+angles phi, theta), the commands that acted over the last step (``u_cmd`` = ``meas.u_last``)
+and, where finite, the rotor-speed telemetry ``meas.rotor_rpm``. Nothing from the true plant.
+
+Model (the bias/fault-parameter filter of the two-stage Kalman filter, Amoozgar, Chamseddine &
+Zhang 2013, eq. (5)-(7), with the fault parameters gamma = w, here an augmented-state form):
+
+    w_{k+1} = w_k + q_k,                 q_k ~ N(0, Q dt),  Q = q_w^2 I        (random walk)
+    y_k     = B diag(u_f,k) w_k + v_k,   v_k ~ N(0, R),     R = diag(sigma_F^2, sigma_L^2, ...)
+
+y is the filtered measured rotor wrench and u_f the filtered commands of
+:mod:`octoftc.estimation.residual`. The four rows are applied as sequential scalar updates
+(exact for diagonal R). After each step w_hat is clipped to [0, 1] and P_ii to [p_min, p_max].
+
+Isolation (4 equations, n = 8 unknowns). At one instant of a hover with equal commands the
+regressor B diag(u) has rank 4: the least-squares change of w lies in its row space, and a
+total loss of rotor i would appear as w_i ~ 0.5 with its neighbours pulled down too (the
+projection of e_i on the row space of B). The detector therefore adds one sparse hypothesis
+test: on the innovation e = y - B diag(u_f) w_hat, the single-rotor likelihood ratio J_i
+(:func:`octoftc.estimation.residual.single_rotor_fit`) finds the one rotor that explains it.
+While J_max exceeds ``glr_threshold`` and that rotor explains at least ``fit_min`` of the total
+chi-square for ``isolation_dwell_s``, its variance is inflated to ``p_isolate`` (and its
+cross-covariances zeroed), so the filter attributes the residual to that rotor alone and w_hat_i
+converges to the true value in a few steps. Excitation over time (the commands change as the
+controller reacts) makes more directions observable, which the covariance records.
+
+What motion alone can isolate: one fault at a time (each column of B has its own (L, M)
+direction on the ring), and faults one after another once the earlier ones are reported
+(the allocator then stops commanding the failed rotors, removing their columns). Two
+simultaneous faults of opposite rotors with the same spin sense ({1,5}, {3,7}, {2,6}, {4,8})
+produce the same wrench change as the other opposite pair of that spin: not isolable from
+motion (columns b_1 + b_5 = b_3 + b_7). With telemetry, a ``motor`` fault (rotor slows, so
+rpm^2 / command drops) is isolated directly: the rotor whose telemetry ratio stays below
+``telemetry_ratio_on`` for ``isolation_dwell_s`` gets its variance inflated whatever J says.
+A ``propeller`` fault (the rotor keeps its speed) is invisible to telemetry.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .._numba import kernel
+from ..plant.dynamics import plant_params
+from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
+from .residual import FrontParams, FrontState, build_front, front_step, init_front, reset_front, single_rotor_fit
+
+KIND = "kalman"
+
+
+def _f(lo, hi, default, desc, lo_open=True):
+    return Field(default, gt=lo, le=hi, allow_inf_nan=False, description=desc) if lo_open else \
+        Field(default, ge=lo, le=hi, allow_inf_nan=False, description=desc)
+
+
+class Config(BaseModel):
+    """``[fdi]`` table of ``kind = "kalman"``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: str = Field("kalman", pattern="^kalman$")
+    tau_s: float = _f(0.0, 0.2, 0.008, "time constant of the measurement/regressor low-pass [s]")
+    sigma_F_N: float = _f(0.0, 100.0, 0.15, "measurement std of the F_z row [N]")
+    sigma_LM_Nm: float = _f(0.0, 10.0, 0.004, "measurement std of the L and M rows [N m]")
+    sigma_N_Nm: float = _f(0.0, 10.0, 0.003, "measurement std of the N row [N m]")
+    q_w: float = _f(0.0, 100.0, 1e-5, "random-walk intensity of each w_i [1/sqrt(s)]", lo_open=False)
+    p0: float = _f(0.0, 1.0, 1e-6, "initial variance of each w_i")
+    p_min: float = _f(0.0, 1.0, 1e-8, "floor of each variance")
+    p_max: float = _f(0.0, 10.0, 0.25, "cap of each variance (unexcited rotors)")
+    p_isolate: float = _f(0.0, 10.0, 1.0, "variance given to the isolated rotor")
+    glr_threshold: float = _f(0.0, 1e9, 60.0, "chi-square a single rotor must explain to be isolated")
+    fit_min: float = _f(0.0, 1.0, 0.6, "share of the residual chi-square that rotor must explain")
+    tau_slow_s: float = _f(0.0, 5.0, 0.4, "time constant of the averaged innovation (slow test, partial faults) [s]")
+    glr_slow_threshold: float = _f(0.0, 1e9, 1.6, "chi-square of the averaged innovation to isolate a rotor")
+    isolation_dwell_s: float = _f(0.0, 1.0, 0.004, "persistence of the isolation test [s]", lo_open=False)
+    tau_bias_s: float = _f(0.0, 100.0, 1.0, "time constant of the wrench-bias estimate (wind, gusts) [s]")
+    tau_var_s: float = _f(0.0, 100.0, 2.0, "time constant of the innovation variance estimate (adaptive R) [s]")
+    telemetry_ratio_on: float = _f(0.0, 1.0, 0.9, "telemetry (rpm/command)^2 below this isolates a motor fault")
+    decision: DecisionConfig = DecisionConfig()
+
+
+class Params(NamedTuple):
+    front: FrontParams
+    dec: DecisionParams
+    r2: np.ndarray  # (4,) sigma^2 per row
+    r_inv2: np.ndarray
+    q_dt: float  # q_w^2 dt
+    p0: float
+    p_min: float
+    p_max: float
+    p_isolate: float
+    glr: float
+    fit_min: float
+    n_iso: int
+    tel_on: float
+    a_bias: float  # dt / tau_bias
+    a_slow: float
+    glr_slow: float
+    a_var: float
+
+
+class State(NamedTuple):
+    front: FrontState
+    dec: DecisionState
+    w: np.ndarray  # (n,) estimate
+    P: np.ndarray  # (n, n) covariance
+    e: np.ndarray  # (4,) innovation (before the update)
+    delta: np.ndarray  # (n,) single-rotor fits
+    J: np.ndarray  # (n,) single-rotor chi-square
+    Ph: np.ndarray  # (n,) scratch
+    iso_count: np.ndarray  # (n,) int64 isolation dwell counters
+    tel_count: np.ndarray  # (n,) int64 telemetry dwell counters
+    stat: np.ndarray  # (2,) [total chi-square E, J_max] of the last step (for logs / ROC)
+    bias: np.ndarray  # (4,) wrench bias (wind drag, gust torques) [N, N m]
+    e_slow: np.ndarray  # (4,) averaged innovation
+    J_slow: np.ndarray  # (n,)
+    d_slow: np.ndarray  # (n,)
+    r_inv2: np.ndarray  # (4,) 1 / R_eff (adaptive)
+    var: np.ndarray  # (4,) running innovation variance
+
+
+def build(config: Config, vehicle, dt: float, B) -> Params:
+    """Parameters for a run of step ``dt`` [s] on ``vehicle`` with effectiveness matrix B (4, n)."""
+    plant = plant_params(vehicle)
+    fp = build_front(plant, dt, config.tau_s)
+    fp = fp._replace(B=np.ascontiguousarray(B, dtype=float))
+    r2 = np.array([config.sigma_F_N, config.sigma_LM_Nm, config.sigma_LM_Nm, config.sigma_N_Nm]) ** 2
+    return Params(fp, build_decision(config.decision, dt), r2, 1.0 / r2, config.q_w ** 2 * dt, config.p0,
+                  config.p_min, config.p_max, config.p_isolate, config.glr_threshold, config.fit_min,
+                  max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
+                  dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
+                  dt / (config.tau_var_s + dt))
+
+
+def r2_of(params: Params) -> np.ndarray:
+    return np.asarray(params.r2, dtype=float).copy()
+
+
+def init_state(params: Params) -> State:
+    n = params.front.B.shape[1]
+    z = np.zeros(n, np.int64)
+    return State(init_front(params.front), init_decision(params.dec, n), np.ones(n), params.p0 * np.eye(n),
+                 np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
+                 np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4))
+
+
+@kernel
+def reset(params, state):
+    reset_front(params.front, state.front)
+    reset_decision(params.dec, state.dec)
+    n = state.w.shape[0]
+    state.w[:] = 1.0
+    for i in range(n):
+        for j in range(n):
+            state.P[i, j] = params.p0 if i == j else 0.0
+    state.e[:] = 0.0
+    state.delta[:] = 0.0
+    state.J[:] = 0.0
+    state.iso_count[:] = 0
+    state.tel_count[:] = 0
+    state.stat[:] = 0.0
+    state.bias[:] = 0.0
+    state.e_slow[:] = 0.0
+    state.J_slow[:] = 0.0
+    state.d_slow[:] = 0.0
+    state.var[:] = 0.0
+    for j in range(4):
+        state.r_inv2[j] = 1.0 / params.r2[j]
+
+
+@kernel
+def _inflate(P, i, value):
+    n = P.shape[0]
+    for j in range(n):
+        P[i, j] = 0.0
+        P[j, i] = 0.0
+    P[i, i] = value
+
+
+@kernel
+def _clip_fit(delta, J, i, wi):
+    """Constrain the single-rotor fit to w_i + delta_i <= 1 (+0.01): chi-square reduction of the
+    clipped change, 2 d a - d^2 c = J (2 d / delta - (d / delta)^2)."""
+    d = delta[i]
+    lim = 1.01 - wi
+    if d > lim:
+        if d <= 0.0 or lim <= 0.0:
+            J[i] = 0.0
+            delta[i] = 0.0
+        else:
+            ratio = lim / d
+            J[i] = J[i] * (2.0 * ratio - ratio * ratio)
+            delta[i] = lim
+
+
+@kernel
+def step(params, state, t, dt, meas, u_cmd, report):
+    """One FDI step (contract of :mod:`octoftc.sim.contracts`): writes report.w, report.w_hat,
+    bumps report.version[0] when the decision changes."""
+    fp = params.front
+    fs = state.front
+    w = state.w
+    P = state.P
+    n = w.shape[0]
+    B = fp.B
+    if front_step(fp, fs, meas.x, meas.rotor_rpm, u_cmd):
+        u_f = fs.u_f
+        # predict: random walk
+        for i in range(n):
+            P[i, i] = min(P[i, i] + params.q_dt, params.p_max)
+        # innovation and single-rotor isolation test
+        for j in range(4):
+            s = 0.0
+            for i in range(n):
+                s += B[j, i] * u_f[i] * w[i]
+            state.e[j] = fs.y[j] - state.bias[j] - s
+        E = single_rotor_fit(B, u_f, state.e, state.r_inv2, state.delta, state.J)
+        for j in range(4):
+            state.e_slow[j] += params.a_slow * (state.e[j] - state.e_slow[j])
+        Es = single_rotor_fit(B, u_f, state.e_slow, state.r_inv2, state.d_slow, state.J_slow)
+        # constrained GLR: w_i + delta_i cannot exceed 1 (clipped change, chi-square it explains)
+        for i in range(n):
+            _clip_fit(state.delta, state.J, i, w[i])
+            _clip_fit(state.d_slow, state.J_slow, i, w[i])
+        imax = 0
+        smax = 0
+        for i in range(1, n):
+            if state.J[i] > state.J[imax]:
+                imax = i
+            if state.J_slow[i] > state.J_slow[smax]:
+                smax = i
+        Jm = state.J[imax]
+        state.stat[0] = state.J_slow[smax]
+        state.stat[1] = Jm
+        isolating = False
+        for i in range(n):
+            fast = i == imax and Jm > params.glr and Jm >= params.fit_min * E
+            slow = i == smax and state.J_slow[i] > params.glr_slow and state.J_slow[i] >= params.fit_min * Es
+            if fast or slow:
+                state.iso_count[i] += 1
+            else:
+                state.iso_count[i] = 0
+            # telemetry: motor faults show as a speed deficit
+            rpm = meas.rotor_rpm[i]
+            if math.isfinite(rpm) and u_cmd[i] > 0.0 and rpm * rpm < params.tel_on * u_cmd[i]:
+                state.tel_count[i] += 1
+            else:
+                state.tel_count[i] = 0
+            # edge-triggered: inflate once when the test has held for the dwell (then the filter
+            # averages the following data); again only after the test has dropped out
+            if state.iso_count[i] == params.n_iso or state.tel_count[i] == params.n_iso:
+                _inflate(P, i, params.p_isolate)
+                state.e_slow[:] = 0.0
+            if state.iso_count[i] > 0:
+                isolating = True
+        # wrench bias (second stage): slow mean of the innovation, frozen while a rotor is isolated
+        if not isolating:
+            for j in range(4):
+                state.bias[j] += params.a_bias * state.e[j]
+                state.var[j] += params.a_var * (state.e[j] * state.e[j] - state.var[j])
+                state.r_inv2[j] = 1.0 / (params.r2[j] + state.var[j])
+        # sequential scalar measurement updates (diagonal R)
+        Ph = state.Ph
+        for j in range(4):
+            hw = 0.0
+            for i in range(n):
+                hw += B[j, i] * u_f[i] * w[i]
+            s = 1.0 / state.r_inv2[j]
+            for a in range(n):
+                acc = 0.0
+                for b in range(n):
+                    acc += P[a, b] * B[j, b] * u_f[b]
+                Ph[a] = acc
+                s += B[j, a] * u_f[a] * acc
+            nu = fs.y[j] - state.bias[j] - hw
+            inv = 1.0 / s
+            for a in range(n):
+                w[a] += Ph[a] * inv * nu
+            for a in range(n):
+                ka = Ph[a] * inv
+                for b in range(a, n):
+                    v = P[a, b] - ka * Ph[b]
+                    P[a, b] = v
+                    P[b, a] = v
+        for i in range(n):
+            w[i] = min(1.0, max(0.0, w[i]))
+            P[i, i] = max(P[i, i], params.p_min)
+        for i in range(n):
+            state.dec.score[i] = state.J[i]
+    decide(params.dec, state.dec, w, t, report)
+
+
+@kernel
+def run_log(params, state, X, U, RPM, t0, dt, meas, report, W_HAT, W, VER, STAT):
+    """Offline driver (:mod:`octoftc.estimation.replay`): :func:`step` over recorded rows."""
+    for k in range(X.shape[0]):
+        meas.x[:] = X[k]
+        meas.rotor_rpm[:] = RPM[k]
+        meas.u_last[:] = U[k]
+        step(params, state, t0 + k * dt, dt, meas, meas.u_last, report)
+        W_HAT[k] = report.w_hat
+        W[k] = report.w
+        VER[k] = report.version[0]
+        STAT[k, 0] = state.stat[0]
+        STAT[k, 1] = state.stat[1]

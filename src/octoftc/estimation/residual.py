@@ -1,0 +1,157 @@
+"""Rigid-body residual front end shared by the model-based detectors (``kalman``, ``smo``).
+
+From the measured 12-state and the rotor commands it forms, every step, the *filtered
+measured wrench* y (4,) = (F_z, L, M, N) [N, N m] that the rotors must have produced, and the
+filtered regressor u_f (n,) [rpm^2] such that, for effectiveness w,
+
+    y ~= B diag(u_f) w            (eq. (1) rows 6-9 solved for the rotor wrench, eq. (7), (28))
+
+with (rows of eq. (1), E2, air terms D1-D2 with still air, gyroscopic term of eq. (8))
+
+    L = Ixx p' - (Iyy - Izz) q r - J_r q Omega_r + D_r,x p
+    M = Iyy q' - (Izz - Ixx) p r + J_r p Omega_r + D_r,y q
+    N = Izz r' - (Ixx - Iyy) p q + D_r,z r
+    F_z = m (W' - U q + p V - g cos(theta) cos(phi)) + D_t,z W
+
+The derivatives are first differences of the measured rates and body velocity over one step,
+paired with the commands that acted over that step (``u_cmd`` = ``meas.u_last``) and the known
+terms at the step's midpoint. y and u_f pass through the *same* first-order low-pass filter
+(time constant ``tau``), so the regression holds for the filtered signals ("filtered
+regressor"): differentiation noise of the measured rates (sigma / dt) becomes about
+sigma / tau. Unknown to it (and so part of the residual): wind and gusts (D1), sensor noise.
+
+Omega_r uses the rotor-speed telemetry where it is finite, else the commanded speeds.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .._numba import kernel
+
+
+class FrontParams(NamedTuple):
+    B: np.ndarray  # (4, n) N / rpm^2, N m / rpm^2
+    mass: float
+    Ixx: float
+    Iyy: float
+    Izz: float
+    g: float
+    Jr: float
+    Dr: np.ndarray  # (3,)
+    Dtz: float
+    spin: np.ndarray  # (n,)
+    rpm_to_radps: float
+    alpha: float  # LPF coefficient dt / (tau + dt)
+    dt: float
+
+
+class FrontState(NamedTuple):
+    x_prev: np.ndarray  # (12,)
+    y: np.ndarray  # (4,) filtered wrench
+    u_f: np.ndarray  # (n,) filtered regressor
+    started: np.ndarray  # (1,) int64: number of steps seen
+
+
+def build_front(plant, dt: float, tau: float) -> FrontParams:
+    """Front-end parameters from a :class:`octoftc.plant.dynamics.PlantParams`."""
+    return FrontParams(np.ascontiguousarray(plant.B, dtype=float), float(plant.mass), float(plant.Ixx),
+                       float(plant.Iyy), float(plant.Izz), float(plant.g), float(plant.Jr),
+                       np.asarray(plant.Dr, dtype=float).copy(), float(plant.Dt[2]),
+                       np.asarray(plant.spin, dtype=float).copy(), float(plant.rpm_to_radps),
+                       float(dt / (tau + dt)), float(dt))
+
+
+def init_front(fp: FrontParams) -> FrontState:
+    n = fp.B.shape[1]
+    return FrontState(np.zeros(12), np.zeros(4), np.zeros(n), np.zeros(1, np.int64))
+
+
+@kernel
+def reset_front(fp, fs):
+    fs.x_prev[:] = 0.0
+    fs.y[:] = 0.0
+    fs.u_f[:] = 0.0
+    fs.started[0] = 0
+
+
+@kernel
+def front_step(fp, fs, x, rotor_rpm, u_cmd):
+    """Advance the filters by one step (module docstring). Returns False on the first call
+    (no difference yet: y and u_f are initialised to the hover balance of the commands)."""
+    n = u_cmd.shape[0]
+    B = fp.B
+    if fs.started[0] == 0:
+        for j in range(12):
+            fs.x_prev[j] = x[j]
+        for i in range(n):
+            fs.u_f[i] = u_cmd[i]
+        for j in range(4):
+            s = 0.0
+            for i in range(n):
+                s += B[j, i] * u_cmd[i]
+            fs.y[j] = s
+        fs.started[0] = 1
+        return False
+    xp = fs.x_prev
+    idt = 1.0 / fp.dt
+    phi = 0.5 * (x[0] + xp[0])
+    th = 0.5 * (x[1] + xp[1])
+    U = 0.5 * (x[3] + xp[3])
+    V = 0.5 * (x[4] + xp[4])
+    W = 0.5 * (x[5] + xp[5])
+    p = 0.5 * (x[6] + xp[6])
+    q = 0.5 * (x[7] + xp[7])
+    r = 0.5 * (x[8] + xp[8])
+    om_r = 0.0
+    for i in range(n):
+        rpm = rotor_rpm[i]
+        if math.isfinite(rpm):
+            om_r += fp.spin[i] * abs(rpm)
+        elif u_cmd[i] > 0.0:
+            om_r += fp.spin[i] * math.sqrt(u_cmd[i])
+    om_r *= fp.rpm_to_radps
+    Lr = fp.Ixx * (x[6] - xp[6]) * idt - (fp.Iyy - fp.Izz) * q * r - fp.Jr * q * om_r + fp.Dr[0] * p
+    Mr = fp.Iyy * (x[7] - xp[7]) * idt - (fp.Izz - fp.Ixx) * p * r + fp.Jr * p * om_r + fp.Dr[1] * q
+    Nr = fp.Izz * (x[8] - xp[8]) * idt - (fp.Ixx - fp.Iyy) * p * q + fp.Dr[2] * r
+    Fr = fp.mass * ((x[5] - xp[5]) * idt - U * q + p * V - fp.g * math.cos(th) * math.cos(phi)) + fp.Dtz * W
+    a = fp.alpha
+    fs.y[0] += a * (Fr - fs.y[0])
+    fs.y[1] += a * (Lr - fs.y[1])
+    fs.y[2] += a * (Mr - fs.y[2])
+    fs.y[3] += a * (Nr - fs.y[3])
+    for i in range(n):
+        fs.u_f[i] += a * (u_cmd[i] - fs.u_f[i])
+    for j in range(12):
+        xp[j] = x[j]
+    return True
+
+
+@kernel
+def single_rotor_fit(B, u_f, e, r_inv2, delta, J):
+    """Single-rotor explanation of a wrench residual e (4,): for each rotor i, the least
+    squares change delta_i of its effectiveness with e ~= h_i delta_i (h_i = B[:, i] u_f[i]),
+    weighted by r_inv2 (4,) = 1 / sigma_row^2, and the chi-square it explains
+    J_i = (h_i' R^-1 e)^2 / (h_i' R^-1 h_i) (the generalised likelihood ratio of a fault of
+    rotor i, Willsky & Jones 1976). Returns E = e' R^-1 e (the total chi-square)."""
+    n = u_f.shape[0]
+    E = 0.0
+    for j in range(4):
+        E += e[j] * e[j] * r_inv2[j]
+    for i in range(n):
+        a = 0.0
+        c = 0.0
+        for j in range(4):
+            h = B[j, i] * u_f[i]
+            a += h * e[j] * r_inv2[j]
+            c += h * h * r_inv2[j]
+        if c > 0.0:
+            delta[i] = a / c
+            J[i] = a * a / c
+        else:
+            delta[i] = 0.0
+            J[i] = 0.0
+    return E
