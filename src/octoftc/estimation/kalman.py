@@ -48,7 +48,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from .._numba import kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import FrontParams, FrontState, build_front, front_step, init_front, reset_front, single_rotor_fit
+from .residual import (FrontParams, FrontState, build_front, clip_fit, front_step, init_front, reset_front,
+                       single_rotor_fit)
 
 KIND = "kalman"
 
@@ -183,22 +184,6 @@ def _inflate(P, i, value):
 
 
 @kernel
-def _clip_fit(delta, J, i, wi):
-    """Constrain the single-rotor fit to w_i + delta_i <= 1 (+0.01): chi-square reduction of the
-    clipped change, 2 d a - d^2 c = J (2 d / delta - (d / delta)^2)."""
-    d = delta[i]
-    lim = 1.01 - wi
-    if d > lim:
-        if d <= 0.0 or lim <= 0.0:
-            J[i] = 0.0
-            delta[i] = 0.0
-        else:
-            ratio = lim / d
-            J[i] = J[i] * (2.0 * ratio - ratio * ratio)
-            delta[i] = lim
-
-
-@kernel
 def step(params, state, t, dt, meas, u_cmd, report):
     """One FDI step (contract of :mod:`octoftc.sim.contracts`): writes report.w, report.w_hat,
     bumps report.version[0] when the decision changes."""
@@ -225,8 +210,8 @@ def step(params, state, t, dt, meas, u_cmd, report):
         Es = single_rotor_fit(B, u_f, state.e_slow, state.r_inv2, state.d_slow, state.J_slow)
         # constrained GLR: w_i + delta_i cannot exceed 1 (clipped change, chi-square it explains)
         for i in range(n):
-            _clip_fit(state.delta, state.J, i, w[i])
-            _clip_fit(state.d_slow, state.J_slow, i, w[i])
+            clip_fit(state.delta, state.J, i, w[i])
+            clip_fit(state.d_slow, state.J_slow, i, w[i])
         imax = 0
         smax = 0
         for i in range(1, n):

@@ -155,3 +155,19 @@ def single_rotor_fit(B, u_f, e, r_inv2, delta, J):
             delta[i] = 0.0
             J[i] = 0.0
     return E
+
+
+@kernel
+def clip_fit(delta, J, i, wi):
+    """Constrain the single-rotor fit to w_i + delta_i <= 1 (+0.01): chi-square reduction of the
+    clipped change, 2 d a - d^2 c = J (2 d / delta - (d / delta)^2)."""
+    d = delta[i]
+    lim = 1.01 - wi
+    if d > lim:
+        if d <= 0.0 or lim <= 0.0:
+            J[i] = 0.0
+            delta[i] = 0.0
+        else:
+            ratio = lim / d
+            J[i] = J[i] * (2.0 * ratio - ratio * ratio)
+            delta[i] = lim

@@ -1,0 +1,302 @@
+"""``smo``: sliding-mode observer with equivalent output injection (Alwi & Edwards lineage).
+
+Inputs used: the measured 12-state (``meas.x``: p, q, r, U, V, W, phi, theta), the commands
+that acted over the last step (``u_cmd`` = ``meas.u_last``) and, where finite, the rotor-speed
+telemetry (only for the gyroscopic term and the isolation of ``motor`` faults). Nothing from the
+true plant.
+
+Observer (Edwards & Spurgeon 1998 ch. 6; Alwi, Edwards & Tan 2011 "Fault Detection and
+Fault-Tolerant Control Using Sliding Modes", sec. 4.2 and eq. (4.24)): on the measured momenta
+z = (m W, Ixx p, Iyy q, Izz r) [N s, N m s], with the known rigid-body terms f0 (the rows of
+:mod:`octoftc.estimation.residual`) and the current fault estimate w_est,
+
+    z_hat' = f0(x) + B diag(u_cmd) w_est + nu,     nu_j = rho_j e_j / (|e_j| + phi_j),   e = z - z_hat
+
+Once sliding (e ~ 0), the equivalent output injection nu_eq (nu through a low-pass of time
+constant ``tau_eq_s``) equals the unknown part of the rotor wrench:
+
+    nu_eq ~= B diag(u) (w - w_est) + d            (d: wind and gust forces, D1)
+
+which is the fault reconstruction of Alwi-Edwards (there f_hat = (left inverse) nu_eq). With
+n = 8 rotors and 4 outputs the left inverse is not unique; as in the ``kalman`` detector, the
+reconstruction is sparse: the one rotor whose column explains nu_eq (constrained single-rotor
+likelihood ratio on nu_eq, normalised by its running variance; a slow test on a further
+low-pass for partial faults) is isolated, and an adaptive law drives its estimate
+
+    w_est,i' = delta_i / tau_adapt        (delta_i: the single-rotor fit of nu_eq)
+
+while the test holds, so that nu_eq -> 0. The discrete observer (dt = 1 ms) uses a boundary
+layer phi_j = rho_j dt / kappa (linear gain kappa / dt inside it) so that the injection does not
+chatter at the sample rate; rho_j bounds the fault the observer can hold in sliding.
+
+Isolability is the same as for ``kalman`` (see its docstring): one fault at a time from motion;
+pairs of opposite same-spin rotors are indistinguishable; telemetry isolates ``motor`` faults.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .._numba import kernel
+from ..plant.dynamics import plant_params
+from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
+from .residual import clip_fit, single_rotor_fit
+
+KIND = "smo"
+
+
+def _f(lo, hi, default, desc, lo_open=True):
+    return Field(default, gt=lo, le=hi, allow_inf_nan=False, description=desc) if lo_open else \
+        Field(default, ge=lo, le=hi, allow_inf_nan=False, description=desc)
+
+
+class Config(BaseModel):
+    """``[fdi]`` table of ``kind = "smo"``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: str = Field("smo", pattern="^smo$")
+    rho_F_N: float = _f(0.0, 1e3, 4.0, "injection gain of the m W row [N]")
+    rho_LM_Nm: float = _f(0.0, 1e2, 0.8, "injection gain of the L, M rows [N m]")
+    rho_N_Nm: float = _f(0.0, 1e2, 0.1, "injection gain of the N row [N m]")
+    kappa: float = _f(0.0, 1.0, 0.5, "boundary layer phi = rho dt / kappa (discrete gain kappa/dt)")
+    tau_eq_s: float = _f(0.0, 0.2, 0.008, "low-pass giving the equivalent injection [s]")
+    sigma_F_N: float = _f(0.0, 100.0, 0.15, "noise floor of the F_z row [N]")
+    sigma_LM_Nm: float = _f(0.0, 10.0, 0.004, "noise floor of the L and M rows [N m]")
+    sigma_N_Nm: float = _f(0.0, 10.0, 0.003, "noise floor of the N row [N m]")
+    glr_threshold: float = _f(0.0, 1e9, 60.0, "chi-square of nu_eq a single rotor must explain")
+    fit_min: float = _f(0.0, 1.0, 0.6, "share of the chi-square that rotor must explain")
+    tau_slow_s: float = _f(0.0, 5.0, 0.4, "low-pass of nu_eq for the slow test (partial faults) [s]")
+    glr_slow_threshold: float = _f(0.0, 1e9, 1.6, "chi-square of the slow nu_eq to isolate a rotor")
+    isolation_dwell_s: float = _f(0.0, 1.0, 0.004, "persistence of the isolation test [s]", lo_open=False)
+    tau_adapt_s: float = _f(0.0, 10.0, 0.004, "time constant of the adaptive law of the isolated rotor [s]")
+    tau_track_s: float = _f(0.0, 100.0, 0.1, "time constant of the adaptive law once a rotor is isolated [s]")
+    tau_bias_s: float = _f(0.0, 100.0, 1.0, "time constant of the bias (wind) estimate of nu_eq [s]")
+    tau_var_s: float = _f(0.0, 100.0, 2.0, "time constant of the running variance of nu_eq [s]")
+    telemetry_ratio_on: float = _f(0.0, 1.0, 0.9, "telemetry (rpm/command)^2 below this isolates a motor fault")
+    decision: DecisionConfig = DecisionConfig()
+
+
+class Params(NamedTuple):
+    B: np.ndarray
+    mass: float
+    Ixx: float
+    Iyy: float
+    Izz: float
+    g: float
+    Jr: float
+    Dr: np.ndarray
+    Dtz: float
+    spin: np.ndarray
+    rpm_to_radps: float
+    rho: np.ndarray  # (4,)
+    phi: np.ndarray  # (4,)
+    a_eq: float
+    a_slow: float
+    a_bias: float
+    a_var: float
+    k_adapt: float  # dt / tau_adapt (<= 1)
+    k_track: float
+    r2: np.ndarray  # (4,)
+    glr: float
+    glr_slow: float
+    fit_min: float
+    n_iso: int
+    tel_on: float
+    dec: DecisionParams
+
+
+class State(NamedTuple):
+    z_hat: np.ndarray  # (4,) observer state
+    nu: np.ndarray  # (4,) injection of the last step
+    nu_eq: np.ndarray  # (4,)
+    nu_slow: np.ndarray  # (4,)
+    bias: np.ndarray  # (4,)
+    var: np.ndarray  # (4,)
+    r_inv2: np.ndarray  # (4,)
+    f0: np.ndarray  # (4,) known terms of the last step
+    e: np.ndarray  # (4,) scratch (bias-free injection)
+    w: np.ndarray  # (n,) fault estimate w_est
+    delta: np.ndarray
+    J: np.ndarray
+    d_slow: np.ndarray
+    J_slow: np.ndarray
+    iso_count: np.ndarray  # (n,) int64
+    active: np.ndarray  # (n,) int64: 1 once isolated (the adaptive law keeps tracking it)
+    tel_count: np.ndarray  # (n,) int64
+    started: np.ndarray  # (1,) int64
+    stat: np.ndarray  # (2,) [J_slow max, J max]
+    dec: DecisionState
+
+
+def build(config: Config, vehicle, dt: float, B) -> Params:
+    P = plant_params(vehicle)
+    rho = np.array([config.rho_F_N, config.rho_LM_Nm, config.rho_LM_Nm, config.rho_N_Nm])
+    r2 = np.array([config.sigma_F_N, config.sigma_LM_Nm, config.sigma_LM_Nm, config.sigma_N_Nm]) ** 2
+    return Params(np.ascontiguousarray(B, dtype=float), float(P.mass), float(P.Ixx), float(P.Iyy), float(P.Izz),
+                  float(P.g), float(P.Jr), np.asarray(P.Dr, float).copy(), float(P.Dt[2]),
+                  np.asarray(P.spin, float).copy(), float(P.rpm_to_radps), rho, rho * dt / config.kappa,
+                  dt / (config.tau_eq_s + dt), dt / (config.tau_slow_s + dt), dt / (config.tau_bias_s + dt),
+                  dt / (config.tau_var_s + dt), min(1.0, dt / config.tau_adapt_s),
+                  min(1.0, dt / config.tau_track_s), r2, config.glr_threshold,
+                  config.glr_slow_threshold, config.fit_min,
+                  max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
+                  build_decision(config.decision, dt))
+
+
+def init_state(params: Params) -> State:
+    n = params.B.shape[1]
+    z4 = lambda: np.zeros(4)  # noqa: E731
+    zi = np.zeros(n, np.int64)
+    return State(z4(), z4(), z4(), z4(), z4(), z4(), 1.0 / params.r2, z4(), z4(), np.ones(n), np.zeros(n),
+                 np.zeros(n), np.zeros(n), np.zeros(n), zi.copy(), zi.copy(), zi.copy(), np.zeros(1, np.int64), np.zeros(2),
+                 init_decision(params.dec, n))
+
+
+@kernel
+def reset(params, state):
+    for a in (state.z_hat, state.nu, state.nu_eq, state.nu_slow, state.bias, state.var, state.f0, state.e):
+        a[:] = 0.0
+    for j in range(4):
+        state.r_inv2[j] = 1.0 / params.r2[j]
+    state.w[:] = 1.0
+    state.delta[:] = 0.0
+    state.J[:] = 0.0
+    state.d_slow[:] = 0.0
+    state.J_slow[:] = 0.0
+    state.iso_count[:] = 0
+    state.active[:] = 0
+    state.tel_count[:] = 0
+    state.started[0] = 0
+    state.stat[:] = 0.0
+    reset_decision(params.dec, state.dec)
+
+
+@kernel
+def _momenta_and_known(params, x, rotor_rpm, u_cmd, z, f0):
+    """z = (m W, Ixx p, Iyy q, Izz r) and the known terms f0 of z' (still air, eq. (1), (8))."""
+    n = u_cmd.shape[0]
+    phi, th = x[0], x[1]
+    U, V, W, p, q, r = x[3], x[4], x[5], x[6], x[7], x[8]
+    om_r = 0.0
+    for i in range(n):
+        rpm = rotor_rpm[i]
+        if math.isfinite(rpm):
+            om_r += params.spin[i] * abs(rpm)
+        elif u_cmd[i] > 0.0:
+            om_r += params.spin[i] * math.sqrt(u_cmd[i])
+    om_r *= params.rpm_to_radps
+    z[0] = params.mass * W
+    z[1] = params.Ixx * p
+    z[2] = params.Iyy * q
+    z[3] = params.Izz * r
+    f0[0] = params.mass * (U * q - p * V + params.g * math.cos(th) * math.cos(phi)) - params.Dtz * W
+    f0[1] = (params.Iyy - params.Izz) * q * r + params.Jr * q * om_r - params.Dr[0] * p
+    f0[2] = (params.Izz - params.Ixx) * p * r - params.Jr * p * om_r - params.Dr[1] * q
+    f0[3] = (params.Ixx - params.Iyy) * p * q - params.Dr[2] * r
+
+
+@kernel
+def step(params, state, t, dt, meas, u_cmd, report):
+    """One FDI step (contract of :mod:`octoftc.sim.contracts`)."""
+    B = params.B
+    w = state.w
+    n = w.shape[0]
+    z = state.e  # scratch: measured momenta
+    if state.started[0] == 0:
+        _momenta_and_known(params, meas.x, meas.rotor_rpm, u_cmd, state.z_hat, state.f0)
+        state.started[0] = 1
+        decide(params.dec, state.dec, w, t, report)
+        return
+    # propagate z_hat over the last step with the injection and known terms of its start
+    for j in range(4):
+        s = state.f0[j] + state.nu[j]
+        for i in range(n):
+            s += B[j, i] * u_cmd[i] * w[i]
+        state.z_hat[j] += dt * s
+    # measured momenta now, known terms for the next step
+    zm0 = params.mass * meas.x[5]
+    zm1 = params.Ixx * meas.x[6]
+    zm2 = params.Iyy * meas.x[7]
+    zm3 = params.Izz * meas.x[8]
+    _momenta_and_known(params, meas.x, meas.rotor_rpm, u_cmd, z, state.f0)
+    z[0] = zm0 - state.z_hat[0]
+    z[1] = zm1 - state.z_hat[1]
+    z[2] = zm2 - state.z_hat[2]
+    z[3] = zm3 - state.z_hat[3]
+    for j in range(4):
+        ej = z[j]
+        nu = params.rho[j] * ej / (abs(ej) + params.phi[j])
+        state.nu[j] = nu
+        state.nu_eq[j] += params.a_eq * (nu - state.nu_eq[j])
+    # bias-free equivalent injection, its slow average, the sparse reconstruction
+    e = state.e
+    for j in range(4):
+        e[j] = state.nu_eq[j] - state.bias[j]
+        state.nu_slow[j] += params.a_slow * (e[j] - state.nu_slow[j])
+    E = single_rotor_fit(B, u_cmd, e, state.r_inv2, state.delta, state.J)
+    Es = single_rotor_fit(B, u_cmd, state.nu_slow, state.r_inv2, state.d_slow, state.J_slow)
+    for i in range(n):
+        clip_fit(state.delta, state.J, i, w[i])
+        clip_fit(state.d_slow, state.J_slow, i, w[i])
+    imax = 0
+    smax = 0
+    for i in range(1, n):
+        if state.J[i] > state.J[imax]:
+            imax = i
+        if state.J_slow[i] > state.J_slow[smax]:
+            smax = i
+    state.stat[0] = state.J_slow[smax]
+    state.stat[1] = state.J[imax]
+    isolating = False
+    for i in range(n):
+        fast = i == imax and state.J[i] > params.glr and state.J[i] >= params.fit_min * E
+        slow = i == smax and state.J_slow[i] > params.glr_slow and state.J_slow[i] >= params.fit_min * Es
+        rpm = meas.rotor_rpm[i]
+        if math.isfinite(rpm) and u_cmd[i] > 0.0 and rpm * rpm < params.tel_on * u_cmd[i]:
+            state.tel_count[i] += 1
+        else:
+            state.tel_count[i] = 0
+        if fast or slow:
+            state.iso_count[i] += 1
+        else:
+            state.iso_count[i] = 0
+        if state.iso_count[i] >= params.n_iso or (state.tel_count[i] >= params.n_iso and state.delta[i] < 0.0):
+            isolating = True
+            state.active[i] = 1
+            d = state.delta[i] if fast or not slow else state.d_slow[i]
+            w[i] = min(1.0, max(0.0, w[i] + params.k_adapt * d))
+        elif state.active[i] == 1:
+            # tracking: the single-rotor fit of this rotor alone (not only when it is the argmax)
+            w[i] = min(1.0, max(0.0, w[i] + params.k_track * state.delta[i]))
+            if w[i] >= 0.999:
+                state.active[i] = 0
+        if state.iso_count[i] > 0 or state.active[i] == 1:
+            isolating = True
+    if not isolating:
+        for j in range(4):
+            state.bias[j] += params.a_bias * e[j]
+            state.var[j] += params.a_var * (e[j] * e[j] - state.var[j])
+            state.r_inv2[j] = 1.0 / (params.r2[j] + state.var[j])
+    for i in range(n):
+        state.dec.score[i] = state.J[i]
+    decide(params.dec, state.dec, w, t, report)
+
+
+@kernel
+def run_log(params, state, X, U, RPM, t0, dt, meas, report, W_HAT, W, VER, STAT):
+    """Offline driver (:mod:`octoftc.estimation.replay`): :func:`step` over recorded rows."""
+    for k in range(X.shape[0]):
+        meas.x[:] = X[k]
+        meas.rotor_rpm[:] = RPM[k]
+        meas.u_last[:] = U[k]
+        step(params, state, t0 + k * dt, dt, meas, meas.u_last, report)
+        W_HAT[k] = report.w_hat
+        W[k] = report.w
+        VER[k] = report.version[0]
+        STAT[k, 0] = state.stat[0]
+        STAT[k, 1] = state.stat[1]
