@@ -15,8 +15,9 @@ machine::
 * latching: a total loss is never revoked (``latch_total = True``), so a rotor that the
   allocator then switches off (and that no longer shows in the motion) stays reported failed;
 * quantisation of partial losses: on entering PARTIAL the report is w_hat rounded to
-  ``quantum``; afterwards it is updated only when w_hat has *settled* (its change over the
-  last ``settle_s`` is below ``quantum``) and differs from the report by more than ``quantum``.
+  ``quantum``; afterwards it is updated only when w_hat has *settled* (it stays within
+  ``quantum`` of its own running mean over ``settle_s``) and differs from the report by more
+  than ``quantum``.
   The allocator's matrix is therefore recomputed a few times per fault, not every step;
 * healthy set: rotors whose report is > 0. The loop computes mode and axis from it (D8/D9)
   whenever ``report.version`` changes; this layer writes ``report.w``, ``report.w_hat`` and
@@ -80,22 +81,21 @@ class DecisionParams(NamedTuple):
     n_total: int
     n_off: int
     quantum: float
-    n_settle: int
+    a_settle: float  # dt / (settle_s + dt)
     latch_total: bool
     score_on: float
 
 
 class DecisionState(NamedTuple):
     """status (n,) int64 HEALTHY/PARTIAL/TOTAL; counters (n,) int64 of the running dwell
-    conditions; hist (n_settle + 1, n) ring of past w_hat (settling test); hist_k (1,) int64;
-    score (n,): the detector writes its per-rotor score here before calling :func:`decide`."""
+    conditions; w_mean (n,) running mean of w_hat (settling test); score (n,): the detector
+    writes its per-rotor score here before calling :func:`decide`."""
 
     status: np.ndarray
     c_on: np.ndarray
     c_total: np.ndarray
     c_off: np.ndarray
-    hist: np.ndarray
-    hist_k: np.ndarray
+    w_mean: np.ndarray
     score: np.ndarray
 
 
@@ -106,13 +106,12 @@ def _steps(s: float, dt: float) -> int:
 def build_decision(cfg: DecisionConfig, dt: float) -> DecisionParams:
     return DecisionParams(float(cfg.w_on), float(cfg.w_off), float(cfg.w_total), _steps(cfg.dwell_on_s, dt),
                           _steps(cfg.dwell_total_s, dt), _steps(cfg.dwell_off_s, dt), float(cfg.quantum),
-                          _steps(cfg.settle_s, dt), bool(cfg.latch_total), float(cfg.score_on))
+                          dt / (cfg.settle_s + dt), bool(cfg.latch_total), float(cfg.score_on))
 
 
 def init_decision(dp: DecisionParams, n: int) -> DecisionState:
     z = np.zeros(n, np.int64)
-    return DecisionState(z.copy(), z.copy(), z.copy(), z.copy(), np.ones((dp.n_settle + 1, n)),
-                         np.zeros(1, np.int64), np.zeros(n))
+    return DecisionState(z.copy(), z.copy(), z.copy(), z.copy(), np.ones(n), np.zeros(n))
 
 
 @kernel
@@ -121,8 +120,7 @@ def reset_decision(dp, ds):
     ds.c_on[:] = 0
     ds.c_total[:] = 0
     ds.c_off[:] = 0
-    ds.hist[:, :] = 1.0
-    ds.hist_k[0] = 0
+    ds.w_mean[:] = 1.0
     ds.score[:] = 0.0
 
 
@@ -146,75 +144,87 @@ def decide(dp, ds, w_hat, t, report):
     -------
     bool : True if the report changed this step.
     """
+    # arrays bound once (attribute access on a NamedTuple inside a loop costs a refcount pair)
+    status = ds.status
+    c_on = ds.c_on
+    c_total = ds.c_total
+    c_off = ds.c_off
+    w_mean = ds.w_mean
+    a_settle = dp.a_settle
+    score = ds.score
+    rw = report.w
+    rwh = report.w_hat
+    w_on = dp.w_on
+    w_off = dp.w_off
+    w_total = dp.w_total
+    n_on = dp.n_on
+    n_total = dp.n_total
+    n_off = dp.n_off
+    quantum = dp.quantum
+    latch = dp.latch_total
+    score_on = dp.score_on
     n = w_hat.shape[0]
-    H = ds.hist.shape[0]
-    k = ds.hist_k[0]
-    slot = k % H
-    old = (k + 1) % H  # the oldest entry once the ring is full
-    for i in range(n):
-        ds.hist[slot, i] = w_hat[i]
-    ds.hist_k[0] = k + 1
-    full = k + 1 >= H
     changed = False
     for i in range(n):
         wh = w_hat[i]
-        report.w_hat[i] = wh
-        st = ds.status[i]
+        rwh[i] = wh
+        w_mean[i] += a_settle * (wh - w_mean[i])
+        st = status[i]
         if st == 2:  # TOTAL, latched
-            if dp.latch_total:
+            if latch:
                 continue
-        gate = ds.score[i] >= dp.score_on
+        gate = score[i] >= score_on
         # total-loss dwell
-        if wh < dp.w_total and (gate or st != 0):
-            ds.c_total[i] += 1
+        if wh < w_total and (gate or st != 0):
+            c_total[i] += 1
         else:
-            ds.c_total[i] = 0
-        if ds.c_total[i] >= dp.n_total and st != 2:
-            ds.status[i] = 2
-            if report.w[i] != 0.0:
-                report.w[i] = 0.0
+            c_total[i] = 0
+        if c_total[i] >= n_total and st != 2:
+            status[i] = 2
+            if rw[i] != 0.0:
+                rw[i] = 0.0
                 changed = True
-            ds.c_on[i] = 0
-            ds.c_off[i] = 0
+            c_on[i] = 0
+            c_off[i] = 0
             continue
         if st == 0:
-            if wh < dp.w_on and gate:
-                ds.c_on[i] += 1
+            if wh < w_on and gate:
+                c_on[i] += 1
             else:
-                ds.c_on[i] = 0
-            if ds.c_on[i] >= dp.n_on:
-                ds.status[i] = 1
-                ds.c_on[i] = 0
-                v = min(_quantise(wh, dp.quantum), dp.w_on)
-                if report.w[i] != v:
-                    report.w[i] = v
+                c_on[i] = 0
+            if c_on[i] >= n_on:
+                status[i] = 1
+                c_on[i] = 0
+                v = min(_quantise(wh, quantum), w_on)
+                if rw[i] != v:
+                    rw[i] = v
                     changed = True
         elif st == 1:
-            if wh > dp.w_off:
-                ds.c_off[i] += 1
+            if wh > w_off:
+                c_off[i] += 1
             else:
-                ds.c_off[i] = 0
-            if ds.c_off[i] >= dp.n_off:
-                ds.status[i] = 0
-                ds.c_off[i] = 0
-                if report.w[i] != 1.0:
-                    report.w[i] = 1.0
+                c_off[i] = 0
+            if c_off[i] >= n_off:
+                status[i] = 0
+                c_off[i] = 0
+                if rw[i] != 1.0:
+                    rw[i] = 1.0
                     changed = True
                 continue
-            if full and abs(wh - ds.hist[old, i]) < dp.quantum and abs(wh - report.w[i]) > dp.quantum:
-                v = _quantise(wh, dp.quantum)
-                if report.w[i] != v:
-                    report.w[i] = v
+            if abs(wh - w_mean[i]) < quantum and abs(wh - rw[i]) > quantum:
+                v = _quantise(wh, quantum)
+                if rw[i] != v:
+                    rw[i] = v
                     changed = True
         else:  # TOTAL and not latched: clear like a partial
-            if wh > dp.w_off:
-                ds.c_off[i] += 1
+            if wh > w_off:
+                c_off[i] += 1
             else:
-                ds.c_off[i] = 0
-            if ds.c_off[i] >= dp.n_off:
-                ds.status[i] = 0
-                ds.c_off[i] = 0
-                report.w[i] = 1.0
+                c_off[i] = 0
+            if c_off[i] >= n_off:
+                status[i] = 0
+                c_off[i] = 0
+                rw[i] = 1.0
                 changed = True
     if changed:
         report.version[0] += 1

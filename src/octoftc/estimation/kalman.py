@@ -48,8 +48,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from .._numba import kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import (FrontParams, FrontState, build_front, clip_fit, front_step, init_front, reset_front,
-                       single_rotor_fit)
+from .residual import FrontParams, FrontState, build_front, front_step, init_front, isolation_fits, reset_front
 
 KIND = "kalman"
 
@@ -114,6 +113,7 @@ class State(NamedTuple):
     delta: np.ndarray  # (n,) single-rotor fits
     J: np.ndarray  # (n,) single-rotor chi-square
     Ph: np.ndarray  # (n,) scratch
+    H: np.ndarray  # (4, n) scratch: regressor B diag(u_f)
     iso_count: np.ndarray  # (n,) int64 isolation dwell counters
     tel_count: np.ndarray  # (n,) int64 telemetry dwell counters
     stat: np.ndarray  # (2,) [total chi-square E, J_max] of the last step (for logs / ROC)
@@ -146,7 +146,7 @@ def init_state(params: Params) -> State:
     n = params.front.B.shape[1]
     z = np.zeros(n, np.int64)
     return State(init_front(params.front), init_decision(params.dec, n), np.ones(n), params.p0 * np.eye(n),
-                 np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
+                 np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
                  np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4))
 
 
@@ -194,89 +194,102 @@ def step(params, state, t, dt, meas, u_cmd, report):
     n = w.shape[0]
     B = fp.B
     if front_step(fp, fs, meas.x, meas.rotor_rpm, u_cmd):
+        # arrays bound once (NamedTuple attribute access in a loop costs a refcount pair)
         u_f = fs.u_f
+        y = fs.y
+        e = state.e
+        bias = state.bias
+        e_slow = state.e_slow
+        r_inv2 = state.r_inv2
+        delta = state.delta
+        J = state.J
+        d_slow = state.d_slow
+        J_slow = state.J_slow
+        iso_count = state.iso_count
+        tel_count = state.tel_count
+        Ph = state.Ph
+        Hm = state.H
+        rpm_tel = meas.rotor_rpm
+        q_dt = params.q_dt
+        p_max = params.p_max
+        n_iso = params.n_iso
+        # regressor rows h_j = B[j, :] * u_f
+        for j in range(4):
+            for i in range(n):
+                Hm[j, i] = B[j, i] * u_f[i]
         # predict: random walk
         for i in range(n):
-            P[i, i] = min(P[i, i] + params.q_dt, params.p_max)
-        # innovation and single-rotor isolation test
+            P[i, i] = min(P[i, i] + q_dt, p_max)
+        # innovation and single-rotor isolation tests (fast, and on the averaged innovation)
+        a_slow = params.a_slow
         for j in range(4):
             s = 0.0
             for i in range(n):
-                s += B[j, i] * u_f[i] * w[i]
-            state.e[j] = fs.y[j] - state.bias[j] - s
-        E = single_rotor_fit(B, u_f, state.e, state.r_inv2, state.delta, state.J)
-        for j in range(4):
-            state.e_slow[j] += params.a_slow * (state.e[j] - state.e_slow[j])
-        Es = single_rotor_fit(B, u_f, state.e_slow, state.r_inv2, state.d_slow, state.J_slow)
-        # constrained GLR: w_i + delta_i cannot exceed 1 (clipped change, chi-square it explains)
-        for i in range(n):
-            clip_fit(state.delta, state.J, i, w[i])
-            clip_fit(state.d_slow, state.J_slow, i, w[i])
-        imax = 0
-        smax = 0
-        for i in range(1, n):
-            if state.J[i] > state.J[imax]:
-                imax = i
-            if state.J_slow[i] > state.J_slow[smax]:
-                smax = i
-        Jm = state.J[imax]
-        state.stat[0] = state.J_slow[smax]
+                s += Hm[j, i] * w[i]
+            e[j] = y[j] - bias[j] - s
+            e_slow[j] += a_slow * (e[j] - e_slow[j])
+        E, Es, imax, smax = isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow)
+        Jm = J[imax]
+        state.stat[0] = J_slow[smax]
         state.stat[1] = Jm
+        fast_ok = Jm > params.glr and Jm >= params.fit_min * E
+        slow_ok = J_slow[smax] > params.glr_slow and J_slow[smax] >= params.fit_min * Es
         isolating = False
         for i in range(n):
-            fast = i == imax and Jm > params.glr and Jm >= params.fit_min * E
-            slow = i == smax and state.J_slow[i] > params.glr_slow and state.J_slow[i] >= params.fit_min * Es
-            if fast or slow:
-                state.iso_count[i] += 1
+            if (fast_ok and i == imax) or (slow_ok and i == smax):
+                iso_count[i] += 1
             else:
-                state.iso_count[i] = 0
+                iso_count[i] = 0
             # telemetry: motor faults show as a speed deficit
-            rpm = meas.rotor_rpm[i]
+            rpm = rpm_tel[i]
             if math.isfinite(rpm) and u_cmd[i] > 0.0 and rpm * rpm < params.tel_on * u_cmd[i]:
-                state.tel_count[i] += 1
+                tel_count[i] += 1
             else:
-                state.tel_count[i] = 0
+                tel_count[i] = 0
             # edge-triggered: inflate once when the test has held for the dwell (then the filter
             # averages the following data); again only after the test has dropped out
-            if state.iso_count[i] == params.n_iso or state.tel_count[i] == params.n_iso:
+            if iso_count[i] == n_iso or tel_count[i] == n_iso:
                 _inflate(P, i, params.p_isolate)
-                state.e_slow[:] = 0.0
-            if state.iso_count[i] > 0:
+                for j in range(4):
+                    e_slow[j] = 0.0
+            if iso_count[i] > 0:
                 isolating = True
-        # wrench bias (second stage): slow mean of the innovation, frozen while a rotor is isolated
+        # wrench bias and innovation variance (second stage), frozen while a rotor is isolated
         if not isolating:
+            a_bias = params.a_bias
+            a_var = params.a_var
+            r2 = params.r2
             for j in range(4):
-                state.bias[j] += params.a_bias * state.e[j]
-                state.var[j] += params.a_var * (state.e[j] * state.e[j] - state.var[j])
-                state.r_inv2[j] = 1.0 / (params.r2[j] + state.var[j])
+                bias[j] += a_bias * e[j]
+                state.var[j] += a_var * (e[j] * e[j] - state.var[j])
+                r_inv2[j] = 1.0 / (r2[j] + state.var[j])
         # sequential scalar measurement updates (diagonal R)
-        Ph = state.Ph
         for j in range(4):
             hw = 0.0
-            for i in range(n):
-                hw += B[j, i] * u_f[i] * w[i]
-            s = 1.0 / state.r_inv2[j]
+            sj = 1.0 / r_inv2[j]
             for a in range(n):
                 acc = 0.0
                 for b in range(n):
-                    acc += P[a, b] * B[j, b] * u_f[b]
+                    acc += P[a, b] * Hm[j, b]
                 Ph[a] = acc
-                s += B[j, a] * u_f[a] * acc
-            nu = fs.y[j] - state.bias[j] - hw
-            inv = 1.0 / s
+                sj += Hm[j, a] * acc
+                hw += Hm[j, a] * w[a]
+            inv = 1.0 / sj
+            nu = (y[j] - bias[j] - hw) * inv
             for a in range(n):
-                w[a] += Ph[a] * inv * nu
+                w[a] += Ph[a] * nu
             for a in range(n):
                 ka = Ph[a] * inv
                 for b in range(a, n):
                     v = P[a, b] - ka * Ph[b]
                     P[a, b] = v
                     P[b, a] = v
+        p_min = params.p_min
+        score = state.dec.score
         for i in range(n):
             w[i] = min(1.0, max(0.0, w[i]))
-            P[i, i] = max(P[i, i], params.p_min)
-        for i in range(n):
-            state.dec.score[i] = state.J[i]
+            P[i, i] = max(P[i, i], p_min)
+            score[i] = J[i]
     decide(params.dec, state.dec, w, t, report)
 
 

@@ -97,6 +97,11 @@ def front_step(fp, fs, x, rotor_rpm, u_cmd):
         fs.started[0] = 1
         return False
     xp = fs.x_prev
+    y = fs.y
+    u_f = fs.u_f
+    spin = fp.spin
+    Dr = fp.Dr
+    Ixx, Iyy, Izz, Jr = fp.Ixx, fp.Iyy, fp.Izz, fp.Jr
     idt = 1.0 / fp.dt
     phi = 0.5 * (x[0] + xp[0])
     th = 0.5 * (x[1] + xp[1])
@@ -110,21 +115,21 @@ def front_step(fp, fs, x, rotor_rpm, u_cmd):
     for i in range(n):
         rpm = rotor_rpm[i]
         if math.isfinite(rpm):
-            om_r += fp.spin[i] * abs(rpm)
+            om_r += spin[i] * abs(rpm)
         elif u_cmd[i] > 0.0:
-            om_r += fp.spin[i] * math.sqrt(u_cmd[i])
+            om_r += spin[i] * math.sqrt(u_cmd[i])
     om_r *= fp.rpm_to_radps
-    Lr = fp.Ixx * (x[6] - xp[6]) * idt - (fp.Iyy - fp.Izz) * q * r - fp.Jr * q * om_r + fp.Dr[0] * p
-    Mr = fp.Iyy * (x[7] - xp[7]) * idt - (fp.Izz - fp.Ixx) * p * r + fp.Jr * p * om_r + fp.Dr[1] * q
-    Nr = fp.Izz * (x[8] - xp[8]) * idt - (fp.Ixx - fp.Iyy) * p * q + fp.Dr[2] * r
+    Lr = Ixx * (x[6] - xp[6]) * idt - (Iyy - Izz) * q * r - Jr * q * om_r + Dr[0] * p
+    Mr = Iyy * (x[7] - xp[7]) * idt - (Izz - Ixx) * p * r + Jr * p * om_r + Dr[1] * q
+    Nr = Izz * (x[8] - xp[8]) * idt - (Ixx - Iyy) * p * q + Dr[2] * r
     Fr = fp.mass * ((x[5] - xp[5]) * idt - U * q + p * V - fp.g * math.cos(th) * math.cos(phi)) + fp.Dtz * W
     a = fp.alpha
-    fs.y[0] += a * (Fr - fs.y[0])
-    fs.y[1] += a * (Lr - fs.y[1])
-    fs.y[2] += a * (Mr - fs.y[2])
-    fs.y[3] += a * (Nr - fs.y[3])
+    y[0] += a * (Fr - y[0])
+    y[1] += a * (Lr - y[1])
+    y[2] += a * (Mr - y[2])
+    y[3] += a * (Nr - y[3])
     for i in range(n):
-        fs.u_f[i] += a * (u_cmd[i] - fs.u_f[i])
+        u_f[i] += a * (u_cmd[i] - u_f[i])
     for j in range(12):
         xp[j] = x[j]
     return True
@@ -171,3 +176,71 @@ def clip_fit(delta, J, i, wi):
             ratio = lim / d
             J[i] = J[i] * (2.0 * ratio - ratio * ratio)
             delta[i] = lim
+
+
+@kernel
+def isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow):
+    """Both single-rotor fits of one step in one pass (the residual e and its average e_slow),
+    each constrained to w_i + delta_i <= 1.01 as in :func:`clip_fit`, and their maximisers.
+
+    One call per step on purpose: in the compiled loop every call that passes arrays costs a
+    pair of reference-count updates per array, which dominated the cost of a helper per rotor.
+
+    Returns
+    -------
+    (E, Es, imax, smax) : total chi-square of e and of e_slow, argmax_i J_i, argmax_i J_slow,i
+    """
+    n = u_f.shape[0]
+    E = 0.0
+    Es = 0.0
+    for j in range(4):
+        E += e[j] * e[j] * r_inv2[j]
+        Es += e_slow[j] * e_slow[j] * r_inv2[j]
+    imax = 0
+    smax = 0
+    for i in range(n):
+        a = 0.0
+        a_s = 0.0
+        c = 0.0
+        ui = u_f[i]
+        for j in range(4):
+            h = B[j, i] * ui
+            hr = h * r_inv2[j]
+            a += hr * e[j]
+            a_s += hr * e_slow[j]
+            c += h * hr
+        lim = 1.01 - w[i]
+        d = 0.0
+        Ji = 0.0
+        ds = 0.0
+        Jsi = 0.0
+        if c > 0.0:
+            d = a / c
+            Ji = a * d
+            ds = a_s / c
+            Jsi = a_s * ds
+            if d > lim:
+                if d <= 0.0 or lim <= 0.0:
+                    d = 0.0
+                    Ji = 0.0
+                else:
+                    ratio = lim / d
+                    Ji *= 2.0 * ratio - ratio * ratio
+                    d = lim
+            if ds > lim:
+                if ds <= 0.0 or lim <= 0.0:
+                    ds = 0.0
+                    Jsi = 0.0
+                else:
+                    ratio = lim / ds
+                    Jsi *= 2.0 * ratio - ratio * ratio
+                    ds = lim
+        delta[i] = d
+        J[i] = Ji
+        d_slow[i] = ds
+        J_slow[i] = Jsi
+        if Ji > J[imax]:
+            imax = i
+        if Jsi > J_slow[smax]:
+            smax = i
+    return E, Es, imax, smax

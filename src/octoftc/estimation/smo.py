@@ -44,7 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from .._numba import kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import clip_fit, single_rotor_fit
+from .residual import isolation_fits
 
 KIND = "smo"
 
@@ -238,18 +238,8 @@ def step(params, state, t, dt, meas, u_cmd, report):
     for j in range(4):
         e[j] = state.nu_eq[j] - state.bias[j]
         state.nu_slow[j] += params.a_slow * (e[j] - state.nu_slow[j])
-    E = single_rotor_fit(B, u_cmd, e, state.r_inv2, state.delta, state.J)
-    Es = single_rotor_fit(B, u_cmd, state.nu_slow, state.r_inv2, state.d_slow, state.J_slow)
-    for i in range(n):
-        clip_fit(state.delta, state.J, i, w[i])
-        clip_fit(state.d_slow, state.J_slow, i, w[i])
-    imax = 0
-    smax = 0
-    for i in range(1, n):
-        if state.J[i] > state.J[imax]:
-            imax = i
-        if state.J_slow[i] > state.J_slow[smax]:
-            smax = i
+    E, Es, imax, smax = isolation_fits(B, u_cmd, e, state.nu_slow, state.r_inv2, w, state.delta, state.J,
+                                       state.d_slow, state.J_slow)
     state.stat[0] = state.J_slow[smax]
     state.stat[1] = state.J[imax]
     isolating = False
