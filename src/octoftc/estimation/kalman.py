@@ -80,7 +80,11 @@ class Config(BaseModel):
     isolation_dwell_s: float = _f(0.0, 1.0, 0.004, "persistence of the isolation test [s]", lo_open=False)
     tau_bias_s: float = _f(0.0, 100.0, 1.0, "time constant of the wrench-bias estimate (wind, gusts) [s]")
     tau_var_s: float = _f(0.0, 100.0, 2.0, "time constant of the innovation variance estimate (adaptive R) [s]")
-    telemetry_ratio_on: float = _f(0.0, 1.0, 0.9, "telemetry (rpm/command)^2 below this isolates a motor fault")
+    telemetry_ratio_on: float = _f(0.0, 1.0, 0.8, "telemetry (rpm/command)^2 below this isolates a motor fault")
+    tau_telemetry_s: float = _f(0.0, 1.0, 0.02, "low-pass of telemetry rpm^2 and of the command before the ratio [s]")
+    telemetry_dwell_s: float = _f(0.0, 1.0, 0.02, "persistence of the telemetry deficit [s]", lo_open=False)
+    telemetry_delay_s: float = _f(0.0, 0.5, 0.003, "the command is delayed by this to align it with the telemetry [s]",
+                                  lo_open=False)
     decision: DecisionConfig = DecisionConfig()
 
 
@@ -102,6 +106,9 @@ class Params(NamedTuple):
     a_slow: float
     glr_slow: float
     a_var: float
+    a_tel: float
+    n_tel_delay: int
+    n_tel: int
 
 
 class State(NamedTuple):
@@ -123,6 +130,10 @@ class State(NamedTuple):
     d_slow: np.ndarray  # (n,)
     r_inv2: np.ndarray  # (4,) 1 / R_eff (adaptive)
     var: np.ndarray  # (4,) running innovation variance
+    tel_num: np.ndarray  # (n,) low-passed telemetry rpm^2
+    tel_den: np.ndarray  # (n,) low-passed command
+    ubuf: np.ndarray  # (n_tel_delay + 1, n) ring of past commands (telemetry alignment)
+    k: np.ndarray  # (1,) int64 step counter
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -135,7 +146,9 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   config.p_min, config.p_max, config.p_isolate, config.glr_threshold, config.fit_min,
                   max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
                   dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
-                  dt / (config.tau_var_s + dt))
+                  dt / (config.tau_var_s + dt), dt / (config.tau_telemetry_s + dt),
+                  int(round(config.telemetry_delay_s / dt)),
+                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))))
 
 
 def r2_of(params: Params) -> np.ndarray:
@@ -147,7 +160,8 @@ def init_state(params: Params) -> State:
     z = np.zeros(n, np.int64)
     return State(init_front(params.front), init_decision(params.dec, n), np.ones(n), params.p0 * np.eye(n),
                  np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
-                 np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4))
+                 np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4),
+                 np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64))
 
 
 @kernel
@@ -170,6 +184,10 @@ def reset(params, state):
     state.J_slow[:] = 0.0
     state.d_slow[:] = 0.0
     state.var[:] = 0.0
+    state.tel_num[:] = 0.0
+    state.tel_den[:] = 0.0
+    state.ubuf[:, :] = 0.0
+    state.k[0] = 0
     for j in range(4):
         state.r_inv2[j] = 1.0 / params.r2[j]
 
@@ -235,6 +253,15 @@ def step(params, state, t, dt, meas, u_cmd, report):
         fast_ok = Jm > params.glr and Jm >= params.fit_min * E
         slow_ok = J_slow[smax] > params.glr_slow and J_slow[smax] >= params.fit_min * Es
         isolating = False
+        tel_num = state.tel_num
+        tel_den = state.tel_den
+        a_tel = params.a_tel
+        ubuf = state.ubuf
+        kk = state.k[0]
+        Hb = ubuf.shape[0]
+        slot = kk % Hb
+        old = (kk + 1) % Hb if kk + 1 >= Hb else 0
+        state.k[0] = kk + 1
         for i in range(n):
             if (fast_ok and i == imax) or (slow_ok and i == smax):
                 iso_count[i] += 1
@@ -242,13 +269,19 @@ def step(params, state, t, dt, meas, u_cmd, report):
                 iso_count[i] = 0
             # telemetry: motor faults show as a speed deficit
             rpm = rpm_tel[i]
-            if math.isfinite(rpm) and u_cmd[i] > 0.0 and rpm * rpm < params.tel_on * u_cmd[i]:
-                tel_count[i] += 1
+            ubuf[slot, i] = u_cmd[i]
+            if math.isfinite(rpm):
+                tel_num[i] += a_tel * (rpm * rpm - tel_num[i])
+                tel_den[i] += a_tel * (ubuf[old, i] - tel_den[i])
+                if tel_den[i] > 0.0 and tel_num[i] < params.tel_on * tel_den[i]:
+                    tel_count[i] += 1
+                else:
+                    tel_count[i] = 0
             else:
                 tel_count[i] = 0
             # edge-triggered: inflate once when the test has held for the dwell (then the filter
             # averages the following data); again only after the test has dropped out
-            if iso_count[i] == n_iso or tel_count[i] == n_iso:
+            if iso_count[i] == n_iso or tel_count[i] == params.n_tel:
                 _inflate(P, i, params.p_isolate)
                 for j in range(4):
                     e_slow[j] = 0.0

@@ -181,7 +181,8 @@ def clip_fit(delta, J, i, wi):
 @kernel
 def isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow):
     """Both single-rotor fits of one step in one pass (the residual e and its average e_slow),
-    each constrained to w_i + delta_i <= 1.01 as in :func:`clip_fit`, and their maximisers.
+    each constrained to -0.01 <= w_i + delta_i <= 1.01 (the chi-square explained by the clipped
+    change, as in :func:`clip_fit`), and their maximisers.
 
     One call per step on purpose: in the compiled loop every call that passes arrays costs a
     pair of reference-count updates per array, which dominated the cost of a helper per rotor.
@@ -210,6 +211,7 @@ def isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow):
             a_s += hr * e_slow[j]
             c += h * hr
         lim = 1.01 - w[i]
+        lo = min(-0.01 - w[i], -1e-6)
         d = 0.0
         Ji = 0.0
         ds = 0.0
@@ -227,6 +229,10 @@ def isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow):
                     ratio = lim / d
                     Ji *= 2.0 * ratio - ratio * ratio
                     d = lim
+            elif d < lo:
+                ratio = lo / d
+                Ji *= 2.0 * ratio - ratio * ratio
+                d = lo
             if ds > lim:
                 if ds <= 0.0 or lim <= 0.0:
                     ds = 0.0
@@ -235,6 +241,10 @@ def isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow):
                     ratio = lim / ds
                     Jsi *= 2.0 * ratio - ratio * ratio
                     ds = lim
+            elif ds < lo:
+                ratio = lo / ds
+                Jsi *= 2.0 * ratio - ratio * ratio
+                ds = lo
         delta[i] = d
         J[i] = Ji
         d_slow[i] = ds

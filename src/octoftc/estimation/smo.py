@@ -74,6 +74,8 @@ class Config(BaseModel):
     glr_slow_threshold: float = _f(0.0, 1e9, 1.6, "chi-square of the slow nu_eq to isolate a rotor")
     isolation_dwell_s: float = _f(0.0, 1.0, 0.004, "persistence of the isolation test [s]", lo_open=False)
     tau_adapt_s: float = _f(0.0, 10.0, 0.004, "time constant of the adaptive law of the isolated rotor [s]")
+    lock_s: float = _f(0.0, 10.0, 0.1, "after a rotor is isolated, no other one is for this long (one fault at a time) [s]",
+                       lo_open=False)
     tau_track_s: float = _f(0.0, 100.0, 0.1, "time constant of the adaptive law once a rotor is isolated [s]")
     tau_bias_s: float = _f(0.0, 100.0, 1.0, "time constant of the bias (wind) estimate of nu_eq [s]")
     tau_var_s: float = _f(0.0, 100.0, 2.0, "time constant of the running variance of nu_eq [s]")
@@ -101,6 +103,7 @@ class Params(NamedTuple):
     a_var: float
     k_adapt: float  # dt / tau_adapt (<= 1)
     k_track: float
+    n_lock: int
     r2: np.ndarray  # (4,)
     glr: float
     glr_slow: float
@@ -129,6 +132,7 @@ class State(NamedTuple):
     active: np.ndarray  # (n,) int64: 1 once isolated (the adaptive law keeps tracking it)
     tel_count: np.ndarray  # (n,) int64
     started: np.ndarray  # (1,) int64
+    lock: np.ndarray  # (2,) int64: [steps left, locked rotor]
     stat: np.ndarray  # (2,) [J_slow max, J max]
     dec: DecisionState
 
@@ -142,7 +146,7 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   np.asarray(P.spin, float).copy(), float(P.rpm_to_radps), rho, rho * dt / config.kappa,
                   dt / (config.tau_eq_s + dt), dt / (config.tau_slow_s + dt), dt / (config.tau_bias_s + dt),
                   dt / (config.tau_var_s + dt), min(1.0, dt / config.tau_adapt_s),
-                  min(1.0, dt / config.tau_track_s), r2, config.glr_threshold,
+                  min(1.0, dt / config.tau_track_s), int(round(config.lock_s / dt)), r2, config.glr_threshold,
                   config.glr_slow_threshold, config.fit_min,
                   max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
                   build_decision(config.decision, dt))
@@ -153,7 +157,7 @@ def init_state(params: Params) -> State:
     z4 = lambda: np.zeros(4)  # noqa: E731
     zi = np.zeros(n, np.int64)
     return State(z4(), z4(), z4(), z4(), z4(), z4(), 1.0 / params.r2, z4(), z4(), np.ones(n), np.zeros(n),
-                 np.zeros(n), np.zeros(n), np.zeros(n), zi.copy(), zi.copy(), zi.copy(), np.zeros(1, np.int64), np.zeros(2),
+                 np.zeros(n), np.zeros(n), np.zeros(n), zi.copy(), zi.copy(), zi.copy(), np.zeros(1, np.int64), np.zeros(2, np.int64), np.zeros(2),
                  init_decision(params.dec, n))
 
 
@@ -172,6 +176,7 @@ def reset(params, state):
     state.active[:] = 0
     state.tel_count[:] = 0
     state.started[0] = 0
+    state.lock[:] = 0
     state.stat[:] = 0.0
     reset_decision(params.dec, state.dec)
 
@@ -251,13 +256,21 @@ def step(params, state, t, dt, meas, u_cmd, report):
             state.tel_count[i] += 1
         else:
             state.tel_count[i] = 0
+        if state.lock[0] > 0 and i != state.lock[1]:
+            fast = False
+            slow = False
         if fast or slow:
             state.iso_count[i] += 1
         else:
             state.iso_count[i] = 0
         if state.iso_count[i] >= params.n_iso or (state.tel_count[i] >= params.n_iso and state.delta[i] < 0.0):
             isolating = True
+            if state.iso_count[i] == params.n_iso and fast:
+                for j in range(4):  # the averaged injection still holds this fault: restart it
+                    state.nu_slow[j] = 0.0
             state.active[i] = 1
+            state.lock[0] = params.n_lock
+            state.lock[1] = i
             d = state.delta[i] if fast or not slow else state.d_slow[i]
             w[i] = min(1.0, max(0.0, w[i] + params.k_adapt * d))
         elif state.active[i] == 1:
@@ -265,8 +278,10 @@ def step(params, state, t, dt, meas, u_cmd, report):
             w[i] = min(1.0, max(0.0, w[i] + params.k_track * state.delta[i]))
             if w[i] >= 0.999:
                 state.active[i] = 0
-        if state.iso_count[i] > 0 or state.active[i] == 1:
+        if state.iso_count[i] > 0:
             isolating = True
+    if state.lock[0] > 0:
+        state.lock[0] -= 1
     if not isolating:
         for j in range(4):
             state.bias[j] += params.a_bias * e[j]
