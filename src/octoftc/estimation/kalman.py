@@ -79,8 +79,9 @@ class Config(BaseModel):
     glr_slow_threshold: float = _f(0.0, 1e9, 1.6, "chi-square of the averaged innovation to isolate a rotor")
     isolation_dwell_s: float = _f(0.0, 1.0, 0.004, "persistence of the isolation test [s]", lo_open=False)
     tau_bias_s: float = _f(0.0, 100.0, 1.0, "time constant of the wrench-bias estimate (wind, gusts) [s]")
+    bias_freeze: float = _f(0.0, 1e3, 1e3, "bias and variance also frozen while J_slow > this x glr_slow_threshold")
     tau_var_s: float = _f(0.0, 100.0, 2.0, "time constant of the innovation variance estimate (adaptive R) [s]")
-    telemetry_ratio_on: float = _f(0.0, 1.0, 0.8, "telemetry (rpm/command)^2 below this isolates a motor fault")
+    telemetry_ratio_on: float = _f(0.0, 1.0, 0.85, "telemetry (rpm/command)^2 below this isolates a motor fault")
     tau_telemetry_s: float = _f(0.0, 1.0, 0.02, "low-pass of telemetry rpm^2 and of the command before the ratio [s]")
     telemetry_dwell_s: float = _f(0.0, 1.0, 0.02, "persistence of the telemetry deficit [s]", lo_open=False)
     telemetry_delay_s: float = _f(0.0, 0.5, 0.003, "the command is delayed by this to align it with the telemetry [s]",
@@ -106,6 +107,7 @@ class Params(NamedTuple):
     a_slow: float
     glr_slow: float
     a_var: float
+    bias_freeze: float
     a_tel: float
     n_tel_delay: int
     n_tel: int
@@ -146,7 +148,7 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   config.p_min, config.p_max, config.p_isolate, config.glr_threshold, config.fit_min,
                   max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
                   dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
-                  dt / (config.tau_var_s + dt), dt / (config.tau_telemetry_s + dt),
+                  dt / (config.tau_var_s + dt), config.bias_freeze, dt / (config.tau_telemetry_s + dt),
                   int(round(config.telemetry_delay_s / dt)),
                   max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))))
 
@@ -288,6 +290,10 @@ def step(params, state, t, dt, meas, u_cmd, report):
             if iso_count[i] > 0:
                 isolating = True
         # wrench bias and innovation variance (second stage), frozen while a rotor is isolated
+        # or the slow test is above half its threshold (so that it does not absorb a fault
+        # that is building up)
+        if J_slow[smax] > params.bias_freeze * params.glr_slow:
+            isolating = True
         if not isolating:
             a_bias = params.a_bias
             a_var = params.a_var

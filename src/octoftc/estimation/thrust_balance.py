@@ -46,7 +46,7 @@ class Config(BaseModel):
                                    description="filter of the telemetry ratio (rpm^2 / command) [s]")
     telemetry_delay_s: float = Field(0.002, ge=0.0, le=0.5, allow_inf_nan=False,
                                      description="the command is delayed by this before comparing with telemetry [s]")
-    decision: DecisionConfig = DecisionConfig(w_on=0.5, w_off=0.9, w_total=0.25, dwell_on_s=0.1, dwell_total_s=0.1)
+    decision: DecisionConfig = DecisionConfig(w_on=0.9, w_off=0.95, w_total=0.25, dwell_on_s=0.1, dwell_total_s=0.1)
 
 
 class Params(NamedTuple):
