@@ -176,6 +176,8 @@ def reset(params, state):
         for j in range(n):
             state.P[i, j] = params.p0 if i == j else 0.0
     state.e[:] = 0.0
+    state.Ph[:] = 0.0
+    state.H[:, :] = 0.0
     state.delta[:] = 0.0
     state.J[:] = 0.0
     state.iso_count[:] = 0
