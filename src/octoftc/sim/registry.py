@@ -30,6 +30,9 @@ CONTROLLERS = {
 }
 FDI_KINDS = {
     "oracle": "octoftc.estimation.oracle",
+    "kalman": "octoftc.estimation.kalman",
+    "smo": "octoftc.estimation.smo",
+    "thrust-balance": "octoftc.estimation.thrust_balance",
 }
 ALLOCATORS = {
     "joint": "octoftc.allocation.pinv:joint",
