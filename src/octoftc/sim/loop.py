@@ -306,7 +306,7 @@ def _run(c, n_steps, u_ext, external):
                         acc[fb + R.ACC_B_WRONG * n + i] = 1.0
             dly = acc[fb + R.ACC_B_DELAY * n + i]
             if dly >= 0.0 and t >= lp.F.onset_s[i] + dly + R.FDI_SETTLE_S:
-                e = report.w_hat[i] - S.w_true[i]
+                e = report.w[i] - S.w_true[i]  # the decision the allocator uses
                 acc[fb + R.ACC_B_ERR_SQ * n + i] += e * e
                 acc[fb + R.ACC_B_ERR_N * n + i] += 1.0
         if lp.log_every > 0 and k % lp.log_every == 0 and S.i_log[0] < log.shape[0]:

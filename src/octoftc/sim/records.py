@@ -120,7 +120,7 @@ ACCUMULATORS = (
     ("fdi_delay", "n"),  # detection delay [s] after the true onset (-1 = not detected)
     ("fdi_wrong", "n"),  # 1 if a healthy rotor was also flagged when this one was detected
     ("fdi_flag", "n"),  # 1 while the report flags the rotor (w < 1)
-    ("fdi_err_sq", "n"),  # sum of (w_hat - w_true)^2 from 1 s after detection
+    ("fdi_err_sq", "n"),  # sum of (reported w - w_true)^2 from 1 s after detection
     ("fdi_err_n", "n"),
 )
 _a = 0
