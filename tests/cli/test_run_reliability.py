@@ -124,7 +124,7 @@ def test_written_scenario_repeats_bit_for_bit_from_any_folder(tmp_path, capsys, 
     monkeypatch.chdir(other)
     assert _run(["run", str(tmp_path / "r1" / "scenario.toml"), "--out", "r2", "--no-plots"], capsys)[0] == 0
     m1, m2 = (_strict_json(d / "metrics.json") for d in (tmp_path / "r1", other / "r2"))
-    m1.pop("wall_time_s"), m2.pop("wall_time_s")
+    m1.pop("wall_time_s"), m2.pop("wall_time_s"), m1.pop("compile_time_s"), m2.pop("compile_time_s")
     assert m1 == m2
     assert (other / "r2" / "scenario.toml").read_text() == written
     d1, d2 = xr.open_dataset(tmp_path / "r1" / "timeseries.nc"), xr.open_dataset(other / "r2" / "timeseries.nc")
@@ -231,12 +231,13 @@ def test_wind_out_unwritable_exits_2(tmp_path, capsys):
 
 
 def test_design_without_solution_exits_2(tmp_path, capsys, monkeypatch):
-    import octoftc.sim.engine as engine
+    import octoftc.control.smc as smc
 
-    def no_solution(sc):
+    def no_solution(*args, **kw):
         raise np.linalg.LinAlgError("Failed to find a finite solution.")
 
-    monkeypatch.setattr(engine, "designs_for", no_solution)
+    smc._designs.cache_clear()
+    monkeypatch.setattr(smc, "design_loop", no_solution)
     rc, err = _run(["run", "case1", "--out", str(tmp_path / "o")] + SHORT, capsys)
     assert rc == 2 and "controller" in err and "no solution" in err
     assert not (tmp_path / "o").exists()

@@ -15,10 +15,12 @@ def test_builtins_follow_table4_with_E4():
     assert builtin_scenario("case2").faults.effectiveness == [1, 0, 0.7, 0.5, 1, 0.3, 0, 1]
     for c in TABLE4:
         assert f"{c}-paper" in builtin_names()
-    p = builtin_scenario("case4-paper").controller
-    assert (p.allocation, p.weighting, p.outer_form, p.two_rotor_axis) == ("blocks", "printed", "position", "roll")
-    d = builtin_scenario("case4").controller
-    assert (d.allocation, d.weighting, d.outer_form, d.two_rotor_axis) == ("joint", "exact", "full-reference", "pair")
+    p = builtin_scenario("case4-paper")
+    assert (p.allocation.kind, p.allocation.weighting, p.controller.outer_form, p.modes.two_rotor_axis) == (
+        "blocks", "printed", "position", "roll")
+    d = builtin_scenario("case4")
+    assert (d.allocation.kind, d.controller.kind, d.controller.outer_form, d.modes.two_rotor_axis) == (
+        "joint", "smc", "full-reference", "pair")
     assert builtin_scenario("case3-printed").geometry == "printed"
 
 
@@ -99,12 +101,12 @@ def test_reference_derivatives_are_consistent():
 # -- issue 12: strict types, finite floats, safe names ---------------------------------------
 @pytest.mark.parametrize("change, field", [
     ({"trajectory.z_des_m": float("nan")}, "trajectory.z_des_m"),
-    ({"controller.yaw.psi_d_deg": float("inf")}, "controller.yaw.psi_d_deg"),
+    ({"trajectory.psi_d_deg": float("inf")}, "trajectory.psi_d_deg"),
     ({"controller.inner.Phi": float("-inf")}, "controller.inner.Phi"),
     ({"limits.tilt_max_deg": float("nan")}, "limits.tilt_max_deg"),
     ({"seed": True}, "seed"), ({"seed": 2**63}, "seed"), ({"log_every": 1.0}, "log_every"),
     ({"duration_s": True}, "duration_s"), ({"duration_s": "2"}, "duration_s"),
-    ({"noise.enabled": "yes"}, "noise.enabled"), ({"controller.redistribute": 1}, "controller.redistribute"),
+    ({"noise.enabled": "yes"}, "noise.enabled"), ({"allocation.redistribute": 1}, "allocation.redistribute"),
     ({"faults.effectiveness": [1, 1, 1, 1, 1, 1, 1, True]}, "faults.effectiveness"),
     ({"noise.variance": float("inf")}, "noise.variance"),
     ({"name": "../x"}, "name"), ({"name": "a" * 101}, "name"), ({"name": "/abs"}, "name"),

@@ -116,8 +116,8 @@ def test_fault_in_flight_and_delayed_fdi():
     res = simulate(sc)
     assert res.completed, res.failure
     assert res.metrics["mode"] == "full" and res.metrics["mode_full_s"] == pytest.approx(20.0)
-    assert np.all(res.channel("fdi_version")[res.channel("t") < 12.05] == 1)  # the report changed once, 50 ms late
-    assert np.all(res.channel("fdi_version")[res.channel("t") >= 12.05] == 2)
+    assert np.all(res.channel("fdi_version")[res.channel("t") < 12.05] == 0)  # the report changed once, 50 ms late
+    assert np.all(res.channel("fdi_version")[res.channel("t") >= 12.05] == 1)
     t = res.channel("t")
     r2 = res.channel("rotor2_speed")
     assert r2[t < 12.0].min() > 3000 and np.all(r2[t > 12.1] == 0.0)

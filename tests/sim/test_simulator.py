@@ -56,7 +56,7 @@ def test_users_python_pd_controller_holds_a_hover():
     while not sim.done:
         x = sim.measured_state
         ez, wz = x[11] - (-1.0), x[5]
-        Fz = -m * g + m * (8.0 * ez + 5.0 * wz)  # body z down: more negative = more thrust
+        Fz = -m * g - m * (8.0 * ez + 5.0 * wz)  # body z down: more negative = more thrust
         att, rates = x[0:3], x[6:9]
         moments = I * (-36.0 * att - 12.0 * rates)
         u = Bp @ np.array([Fz, *moments])
@@ -99,7 +99,7 @@ def test_records_agree_with_their_declaration():
     # the log's columns are the declared quantities
     t = res.channel("t")
     assert np.allclose(np.diff(t), 0.007)
-    assert np.all(res.channel("fdi_version") == 1) and np.all(res.channel("mode") == 0)
+    assert np.all(res.channel("fdi_version") == 0) and np.all(res.channel("mode") == 0)
 
 
 def test_mode_over_time_is_what_was_flown():

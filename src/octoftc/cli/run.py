@@ -40,7 +40,7 @@ check_budget = check_design
 CHUNK_STEPS = 10_000
 
 
-def fly_interruptibly(sc):
+def fly_interruptibly(sc, on_start=None):
     """Fly ``sc`` in chunks; SIGINT or SIGTERM stops it between two chunks (within a few
     milliseconds) and returns the partial result (``SimResult.partial`` is True)."""
     import signal
@@ -54,7 +54,9 @@ def fly_interruptibly(sc):
 
     old = {s_: signal.signal(s_, handler) for s_ in (signal.SIGINT, signal.SIGTERM)}
     try:
-        sim = Simulator(sc)
+        sim = Simulator(sc)  # compiles the loop, or loads it from the disk cache
+        if on_start is not None:
+            on_start()
         while not sim.done and not stop:
             sim.advance(CHUNK_STEPS)
         return sim.result()
@@ -105,8 +107,8 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
         check_out_dir(out, overwrite=overwrite)  # last: it creates the parent folder
     except ConfigError as exc:
         fail_invalid(exc)
-    typer.echo(f"flying {sc.name} for {sc.duration_s:g} s at dt = {sc.dt_s:g} s (seed {sc.seed}) ...")
-    res = fly_interruptibly(sc)
+    res = fly_interruptibly(sc, on_start=lambda: typer.echo(
+        f"flying {sc.name} for {sc.duration_s:g} s at dt = {sc.dt_s:g} s (seed {sc.seed}) ..."))
     try:
         m = write_run(res, out, plots=not no_plots, overwrite=overwrite)
     except ConfigError as exc:  # the folder appeared while flying
@@ -115,8 +117,13 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
         from . import fail_output
 
         fail_output(exc)
-    typer.echo(f"  {'completed' if res.completed else 'DIVERGED'} in {res.wall_time_s:.3f} s "
+    typer.echo(f"  {'completed' if res.completed else ('interrupted' if res.partial else 'DIVERGED')} in {res.wall_time_s:.3f} s "
                f"({res.steps / max(res.wall_time_s, 1e-9) * sc.dt_s:.0f}x real time); mode {m['mode']}")
+    if res.partial:
+        typer.echo(f"  INTERRUPTED at t = {res.steps * sc.dt_s:.3f} s: partial results (metrics.json: partial = true)",
+                   err=True)
+        typer.echo(f"  wrote {out}/")
+        raise typer.Exit(EXIT_INTERRUPTED)
     if res.completed and m["position_rms_error_m"] is None:
         typer.echo(f"  the run ends before the climb does (t < {res.scenario.after_s or res.scenario.trajectory.climb_s:g} s): "
                    "no after-climb metrics")
@@ -126,11 +133,6 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
                    f"outer s max {_fmt(m['outer_s_max'], '.3g')}")
     else:
         typer.echo(f"  stopped at t = {res.failure['time_s']:.3f} s: {res.failure['reason']}", err=True)
-    if res.partial:
-        typer.echo(f"  INTERRUPTED at t = {res.steps * sc.dt_s:.3f} s: partial results (metrics.json: partial = true)",
-                   err=True)
-        typer.echo(f"  wrote {out}/")
-        raise typer.Exit(EXIT_INTERRUPTED)
     if m.get("non_finite"):
         typer.echo(f"  non-finite metrics written as null: {', '.join(m['non_finite'])}", err=True)
     typer.echo(f"  wrote {out}/")

@@ -105,8 +105,8 @@ def _designs(qi, phii, rhoi, deltai, qo, phio, rhoo, deltao) -> Designs:
         d = Designs(inner=design_loop("inner", qi, phii * np.eye(2), rhoi, deltai, 2),
                     outer=design_loop("outer", qo, phio * np.eye(3), rhoo, deltao, 3))
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise ConfigError(f"field 'controller.inner'/'controller.outer': the sliding-surface design failed "
-                          f"({exc}); use moderate positive Q entries", field="controller") from None
+        raise ConfigError(f"field 'controller.inner'/'controller.outer': the sliding-surface design has no solution "
+                          f"for these gains ({exc}); use moderate positive Q entries", field="controller") from None
     for lp in d:
         if not (np.all(np.isfinite(lp.M)) and np.all(np.isfinite(lp.P2))):
             raise ConfigError(f"field 'controller.{lp.name}': the design gave non-finite gains (Q = {list(np.diag(lp.Q))}); "

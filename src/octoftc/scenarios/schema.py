@@ -129,16 +129,24 @@ _MOVED = {"allocation": "allocation.kind", "weighting": "allocation.weighting",
           "two_rotor_axis": "modes.two_rotor_axis"}
 
 
+def _check_moved(v) -> None:
+    """Keys of earlier versions that moved out of ``[controller]``: a ConfigError names the new place."""
+    if not isinstance(v, dict):
+        return
+    moved = [(f"controller.{old}", new) for old, new in _MOVED.items() if old in v]
+    if isinstance(v.get("yaw"), dict) and "psi_d_deg" in v["yaw"]:
+        moved.append(("controller.yaw.psi_d_deg", "trajectory.psi_d_deg"))
+    if moved:
+        old, new = moved[0]
+        raise ConfigError(f"field '{old}' has moved to '{new}' (see docs/scenarios.md)", field=old, value=None)
+
+
 def _stage_table(stage: str):
     def check(cls, v):
         from ..sim.registry import parse_stage
 
-        if stage == "controller" and isinstance(v, dict):
-            for old, new in _MOVED.items():
-                if old in v:
-                    raise ValueError(f"'controller.{old}' has moved to '{new}' (see docs/scenarios.md)")
-            if isinstance(v.get("yaw"), dict) and "psi_d_deg" in v["yaw"]:
-                raise ValueError("'controller.yaw.psi_d_deg' has moved to 'trajectory.psi_d_deg'")
+        if stage == "controller":
+            _check_moved(v)
         return parse_stage(stage, v)
     return check
 
@@ -217,6 +225,15 @@ class Scenario(_Model):
 
 
 def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
+    if isinstance(data, dict):
+        from ..sim.registry import parse_stage
+
+        data = dict(data)
+        for stage in ("controller", "fdi", "allocation"):  # the kind's own table names the exact field
+            if stage in data:
+                if stage == "controller":
+                    _check_moved(data[stage])
+                data[stage] = parse_stage(stage, data[stage])
     try:
         sc = Scenario.model_validate(data)
     except ValidationError as exc:

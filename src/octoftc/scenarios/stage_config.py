@@ -47,6 +47,16 @@ def _is_number_type(ann) -> bool:
     return ann in (int, float)
 
 
+def _is_bool_type(ann) -> bool:
+    origin = typing.get_origin(ann)
+    if origin is Annotated:
+        return _is_bool_type(typing.get_args(ann)[0])
+    if origin in _UNIONS:
+        args = [a for a in typing.get_args(ann) if a is not type(None)]
+        return len(args) == 1 and _is_bool_type(args[0])
+    return ann is bool
+
+
 def _non_finite(v) -> bool:
     if isinstance(v, float):
         return not math.isfinite(v)
@@ -64,6 +74,8 @@ class StrictModel(BaseModel):
     @classmethod
     def _no_bool_or_str_for_number(cls, v, info: ValidationInfo):
         ann = cls.model_fields[info.field_name].annotation
+        if _is_bool_type(ann) and not isinstance(v, bool) and not _admits(ann, type(v)):
+            raise ValueError("must be true or false")
         if _is_number_type(ann):
             if isinstance(v, bool) and not _admits(ann, bool):
                 raise ValueError("must be a number, not a boolean")

@@ -243,7 +243,7 @@ def _failure(sc: Scenario, status: int, t_fail: float, idx: int, val: float) -> 
         return None
     if status == L.NON_FINITE:
         name = STATE_NAMES[idx]
-        return {"time_s": t_fail, "reason": f"non-finite state {name} ({val!r})", "value": None, "unit": "",
+        return {"time_s": t_fail, "reason": f"non-finite state {name} ({val!r})", "value": val, "unit": "",
                 "state": name}
     if status == L.TILT:
         tilt = math.degrees(val)

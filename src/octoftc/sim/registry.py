@@ -73,6 +73,8 @@ def parse_stage(stage: str, data) -> object:
     from ..errors import format_pydantic_error
 
     if isinstance(data, BaseModel):
+        if type(data) is kind_config_class(stage, data.kind):
+            return data
         data = data.model_dump()
     if not isinstance(data, dict):
         raise ConfigError(f"field '{stage}' = {data!r}: must be a table", field=stage, value=data)
