@@ -77,13 +77,16 @@ def test_vector_equals_single_envs_bit_for_bit():
     so = np.array([e.reset(seed=11 + i)[0] for i, e in enumerate(singles)])
     np.testing.assert_array_equal(vo, so)
     rng = np.random.default_rng(0)
-    for _ in range(60):
+    for k in range(100):
         act = np.clip(singles[0].core.initial_action() + 0.05 * rng.standard_normal((m, 8)), 0, 1).astype(np.float32)
         vo, vr, vte, vtr, _ = venv.step(act)
         res = [e.step(act[i]) for i, e in enumerate(singles)]
         np.testing.assert_array_equal(vo, np.array([r[0] for r in res]))
         np.testing.assert_array_equal(vr, np.array([r[1] for r in res]))
         np.testing.assert_array_equal(vte, np.array([r[2] for r in res]))
+        if vte.any():  # then the vector env auto-resets that one, the single env does not
+            break
+    assert k >= 30
 
 
 def test_vector_autoreset_next_step():
@@ -124,7 +127,7 @@ def test_terminated_on_divergence_not_on_time():
         if te or tr:
             break
     assert te and not tr
-    assert env.simulator.status == 3 and info["position_error_m"] > 10.0  # POSITION
+    assert env.simulator.status == 3 and env.simulator.result().failure["value"] > 10.0  # POSITION
     assert 1.0 < info["t"] < 2.0  # free fall 10 m takes 1.43 s
 
 
@@ -181,13 +184,15 @@ def test_render_rgb_array():
 
 @pytest.mark.parametrize("case", list(TABLE4))
 def test_smc_baseline_scores_like_the_sliding_mode_runs(case):
-    """Track-v0 with controller='smc' and Case N's faults: RMS within 10 % of simulate(caseN)
-    (short version: 15 s; benchmarks/bench_gym.py --smc runs the full 65 s)."""
+    """Track-v0 with controller='smc' and Case N's faults, flown with the scenario's seed
+    (wind and noise of seed 1): the RMS of the agent-step samples is within 10 % of
+    simulate(caseN), the run metrics agree to 1e-9 (short version: 15 s;
+    benchmarks/bench_gym.py --smc runs the full 65 s)."""
     dur = 15.0
     ref = simulate(builtin_scenario(case).with_(duration_s=dur, log_every=0)).metrics["position_rms_error_m"]
     env = OctoEnv("track", controller="smc", duration_s=dur,
                   fault_mode={"effectiveness": [float(v) for v in TABLE4[case][1]], "onset_s": 0.0})
-    env.reset(seed=0)
+    env.reset(seed=0, options={"sim_seed": builtin_scenario(case).seed})
     a = env.action_space.sample()
     sq = []
     while True:
@@ -199,4 +204,4 @@ def test_smc_baseline_scores_like_the_sliding_mode_runs(case):
     assert tr and not te
     rms = float(np.sqrt(np.mean(sq)))
     assert abs(rms - ref) < 0.10 * ref, (rms, ref)
-    assert abs(env.episode_metrics()["position_rms_error_m"] - ref) < 0.10 * ref
+    assert env.episode_metrics()["position_rms_error_m"] == pytest.approx(ref, rel=1e-9)

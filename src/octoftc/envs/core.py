@@ -195,10 +195,16 @@ class Core:
         return np.full(self.n_rotors, self.hover_u / self.u_max)
 
     # -- episodes ----------------------------------------------------------------------
-    def reset_one(self, m: int, rng: np.random.Generator) -> None:
-        """New episode for vehicle m: faults, then the simulator seed, both drawn from ``rng``."""
+    def reset_one(self, m: int, rng: np.random.Generator, sim_seed: int | None = None) -> None:
+        """New episode for vehicle m: faults, then the simulator seed (wind, noise), both drawn
+        from ``rng``; ``sim_seed`` replaces the drawn seed (to fly a scenario's own seed)."""
         faults = draw_faults(self.dist, rng)
         seed = int(rng.integers(0, SEED_MAX))
+        if sim_seed is not None:
+            if isinstance(sim_seed, bool) or not isinstance(sim_seed, (int, np.integer)) or not 0 <= sim_seed <= SEED_MAX:
+                raise ConfigError(f"options['sim_seed'] = {sim_seed!r}: must be an integer in [0, 2^63 - 1]",
+                                  field="sim_seed", value=sim_seed)
+            seed = int(sim_seed)
         self.episode[m] = (faults, seed)
         sim = self.sims[m]
         c = self.contexts[m]

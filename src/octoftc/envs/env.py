@@ -49,8 +49,16 @@ class OctoEnv(gym.Env):
 
     # -- gymnasium API -----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """New episode: faults and the simulator seed from ``self.np_random``. ``options``:
+        ``{"sim_seed": s}`` flies wind and noise of scenario seed ``s`` instead of a drawn one
+        (to reproduce ``octoftc run`` results; the faults still come from np_random)."""
         super().reset(seed=seed)
-        self.core.reset_one(0, self.np_random)
+        opts = dict(options or {})
+        sim_seed = opts.pop("sim_seed", None)
+        if opts:
+            raise ConfigError(f"reset options {sorted(opts)} unknown; allowed: sim_seed", field="options",
+                              value=options)
+        self.core.reset_one(0, self.np_random, sim_seed)
         self._path = []
         return self.core.obs[0].copy(), self._info()
 
