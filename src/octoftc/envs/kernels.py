@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from .._numba import kernel
+from .._numba import inline_kernel, kernel
 from ..plant.dynamics import dcm_body_from_earth
 from ..sim import loop as L
 
@@ -64,7 +64,16 @@ def apply_actions(actions, mode, cfg, u_ext, setpoint, last_action):
 
 @kernel
 def observe(contexts, only, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out):
-    """Observation, reward and status of context ``only`` (or of all with only = -1).
+    """Observation, reward and status of context ``only`` (or of all with only = -1); see :func:`observe_one`."""
+    for m in range(len(contexts)):
+        if only >= 0 and m != only:
+            continue
+        observe_one(contexts[m], m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out)
+
+
+@inline_kernel
+def observe_one(c, m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out):
+    """Observation obs[m], reward and status out[m] of context c.
 
     obs[m] (float32): measured state (12), p_m - p_d (3), v_m - v_d (3, earth NED), wrap(psi_m -
     psi_d), a_d (3), last action (k), [reported w (n)], each clipped to bounds[0], bounds[1].
@@ -75,57 +84,54 @@ def observe(contexts, only, mode, fdi_obs, cfg, last_action, bounds, scratch, ob
     """
     u_max = cfg[CFG_U_MAX]
     R = scratch
-    for m in range(len(contexts)):
-        if only >= 0 and m != only:
-            continue
-        ls = contexts[m].ls
-        xm = ls.meas.x
-        x = ls.x
-        ref = ls.ref
-        u = ls.u
-        n = u.shape[0]
-        if mode == MODE_SMC:
-            for i in range(n):
-                last_action[m, i] = min(1.0, max(0.0, u[i] / u_max))
-        o = obs[m]
-        for j in range(12):
-            o[OBS_STATE + j] = xm[j]
-        o[OBS_STATE + 2] = wrap_angle(xm[2])
-        for j in range(3):
-            o[OBS_POS_ERR + j] = xm[9 + j] - ref[j]
-        dcm_body_from_earth(xm[0], xm[1], xm[2], R)
-        for j in range(3):
-            ve = R[0, j] * xm[3] + R[1, j] * xm[4] + R[2, j] * xm[5]
-            o[OBS_VEL_ERR + j] = ve - ref[3 + j]
-        o[OBS_YAW_ERR] = wrap_angle(xm[2] - ref[9])
-        for j in range(3):
-            o[OBS_ACC_REF + j] = ref[6 + j]
-        k = last_action.shape[1]
-        for i in range(k):
-            o[OBS_ACTION + i] = last_action[m, i]
-        if fdi_obs:
-            for i in range(n):
-                o[OBS_ACTION + k + i] = ls.report.w[i]
-        for j in range(o.shape[0]):
-            v = o[j]
-            if not math.isfinite(v):
-                v = 0.0
-            o[j] = min(bounds[1, j], max(bounds[0, j], v))
-        ex = x[9] - ref[0]
-        ey = x[10] - ref[1]
-        ez = x[11] - ref[2]
-        e2 = ex * ex + ey * ey + ez * ez
-        eff = 0.0
+    ls = c.ls
+    xm = ls.meas.x
+    x = ls.x
+    ref = ls.ref
+    u = ls.u
+    n = u.shape[0]
+    if mode == MODE_SMC:
         for i in range(n):
-            s = u[i] / u_max
-            eff += s * s
-        eff /= n
-        w = cfg[CFG_W:CFG_W + 6]
-        out[m, OUT_REWARD] = (w[0] - w[1] * e2 - w[2] * (x[0] * x[0] + x[1] * x[1]) - w[3] * (x[6] * x[6] + x[7] * x[7])
-                              - w[4] * x[8] * x[8] - w[5] * eff)
-        out[m, OUT_STATUS] = ls.status[0]
-        out[m, OUT_T] = ls.k[0] * cfg[CFG_DT]
-        out[m, OUT_POS_ERR] = math.sqrt(e2)
+            last_action[m, i] = min(1.0, max(0.0, u[i] / u_max))
+    o = obs[m]
+    for j in range(12):
+        o[OBS_STATE + j] = xm[j]
+    o[OBS_STATE + 2] = wrap_angle(xm[2])
+    for j in range(3):
+        o[OBS_POS_ERR + j] = xm[9 + j] - ref[j]
+    dcm_body_from_earth(xm[0], xm[1], xm[2], R)
+    for j in range(3):
+        ve = R[0, j] * xm[3] + R[1, j] * xm[4] + R[2, j] * xm[5]
+        o[OBS_VEL_ERR + j] = ve - ref[3 + j]
+    o[OBS_YAW_ERR] = wrap_angle(xm[2] - ref[9])
+    for j in range(3):
+        o[OBS_ACC_REF + j] = ref[6 + j]
+    k = last_action.shape[1]
+    for i in range(k):
+        o[OBS_ACTION + i] = last_action[m, i]
+    if fdi_obs:
+        for i in range(n):
+            o[OBS_ACTION + k + i] = ls.report.w[i]
+    for j in range(o.shape[0]):
+        v = o[j]
+        if not math.isfinite(v):
+            v = 0.0
+        o[j] = min(bounds[1, j], max(bounds[0, j], v))
+    ex = x[9] - ref[0]
+    ey = x[10] - ref[1]
+    ez = x[11] - ref[2]
+    e2 = ex * ex + ey * ey + ez * ez
+    eff = 0.0
+    for i in range(n):
+        s = u[i] / u_max
+        eff += s * s
+    eff /= n
+    w = cfg[CFG_W:CFG_W + 6]
+    out[m, OUT_REWARD] = (w[0] - w[1] * e2 - w[2] * (x[0] * x[0] + x[1] * x[1]) - w[3] * (x[6] * x[6] + x[7] * x[7])
+                          - w[4] * x[8] * x[8] - w[5] * eff)
+    out[m, OUT_STATUS] = ls.status[0]
+    out[m, OUT_T] = ls.k[0] * cfg[CFG_DT]
+    out[m, OUT_POS_ERR] = math.sqrt(e2)
 
 
 @kernel
@@ -133,5 +139,9 @@ def env_step(contexts, n_steps, actions, mode, fdi_obs, cfg, u_ext, setpoint, la
     """One agent step of every context: actions -> ``advance(n_steps)`` -> observations and rewards.
     Contexts whose run has ended are not advanced (their status stays)."""
     apply_actions(actions, mode, cfg, u_ext, setpoint, last_action)
-    L.advance(contexts, n_steps, u_ext, mode == MODE_ROTORS)
-    observe(contexts, -1, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out)
+    external = mode == MODE_ROTORS
+    for m in range(len(contexts)):  # as loop.advance, observing each context while it is at hand
+        c = contexts[m]
+        if c.ls.status[0] == L.RUNNING:
+            L._run(c, n_steps, u_ext[m], external)
+        observe_one(c, m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out)

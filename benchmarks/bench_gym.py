@@ -1,0 +1,107 @@
+"""Throughput of the Gymnasium environments (not a test).
+
+    PYTHONPATH=src taskset -c 0 python benchmarks/bench_gym.py            # throughput + reset cost
+    PYTHONPATH=src taskset -c 0 python benchmarks/bench_gym.py --smc      # + SMC baseline, Cases 1-5, 65 s
+
+Agent steps/s with wind and noise on (the defaults), 10 physics steps of 1 ms per agent step:
+one OctoEnv (raw env, and through gymnasium.make with its wrappers) and OctoVectorEnv with
+64 sub-environments (gymnasium.make_vec, the vector entry point). The action is the hover
+command (rotors mode) plus small noise; episodes end (divergence or time) and are reset as
+a training loop would, so resets are included in the rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def bench_single(env, n_steps: int, action) -> float:
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        _, _, te, tr, _ = env.step(action)
+        if te or tr:
+            env.reset()
+    return n_steps / (time.perf_counter() - t0)
+
+
+def bench_vector(venv, n_steps: int, action) -> float:
+    venv.reset(seed=0)
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        venv.step(action)
+    return n_steps * venv.num_envs / (time.perf_counter() - t0)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=100_000, help="agent steps for one env")
+    ap.add_argument("--vec-steps", type=int, default=5_000, help="vector steps (x 64 agent steps)")
+    ap.add_argument("--num-envs", type=int, default=64)
+    ap.add_argument("--smc", action="store_true", help="also score the SMC baseline on Cases 1-5 (65 s)")
+    args = ap.parse_args()
+
+    import gymnasium as gym
+
+    import octoftc.envs  # noqa: F401
+    from octoftc.envs import OctoEnv
+
+    for task, env_id in (("hover", "octoftc/Hover-v0"), ("track", "octoftc/Track-v0")):
+        for mode in ("rotors", "rates"):
+            raw = OctoEnv(task, action_mode=mode)
+            a = raw.core.initial_action().astype(np.float32)
+            bench_single(raw, 2000, a)  # warm up (compile / cache load)
+            r_raw = bench_single(raw, args.steps, a)
+            wrapped = gym.make(env_id, action_mode=mode)
+            r_wrap = bench_single(wrapped, args.steps // 2, a)
+            venv = gym.make_vec(env_id, num_envs=args.num_envs, action_mode=mode)
+            av = np.tile(a, (args.num_envs, 1))
+            bench_vector(venv, 200, av)
+            r_vec = bench_vector(venv, args.vec_steps, av)
+            print(f"{env_id:18s} {mode:6s}  one env raw {r_raw:9.0f} /s   gym.make {r_wrap:9.0f} /s   "
+                  f"make_vec({args.num_envs}) {r_vec:10.0f} agent steps/s")
+
+    env = OctoEnv("hover")
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for i in range(500):
+        env.reset(seed=i)
+    print(f"reset (in place, new faults + seed): {1e6 * (time.perf_counter() - t0) / 500:.0f} us")
+    from octoftc.sim.engine import Simulator
+
+    t0 = time.perf_counter()
+    for i in range(20):
+        Simulator(env.episode_scenario())
+    print(f"for comparison, a new Simulator per episode: {1e6 * (time.perf_counter() - t0) / 20:.0f} us")
+
+    if args.smc:
+        from octoftc.scenarios.builtin import TABLE4, builtin_scenario
+        from octoftc.sim.engine import simulate
+
+        for case, (_, w) in TABLE4.items():
+            sc = builtin_scenario(case)
+            ref = simulate(sc.with_(log_every=0)).metrics["position_rms_error_m"]
+            env = OctoEnv("track", controller="smc", fault_mode={"effectiveness": [float(v) for v in w],
+                                                                 "onset_s": 0.0})
+            rms = []
+            for opts in ({"sim_seed": sc.seed}, None):
+                env.reset(seed=0, options=opts)
+                sq = []
+                while True:
+                    _, _, te, tr, info = env.step(env.action_space.sample())
+                    if info["t"] > sc.trajectory.climb_s + 1e-9:
+                        sq.append(info["position_error_m"] ** 2)
+                    if te or tr:
+                        break
+                rms.append((float(np.sqrt(np.mean(sq))), env.episode_metrics()["position_rms_error_m"], tr))
+            (a1, m1, ok1), (a2, m2, ok2) = rms
+            print(f"{case}: simulate RMS {ref:.5f} m | env smc, scenario seed: steps {a1:.5f} (x{a1 / ref:.3f}), "
+                  f"metrics {m1:.5f}, completed {ok1} | env smc, drawn seed: {a2:.5f} (x{a2 / ref:.3f}), "
+                  f"completed {ok2}")
+
+
+if __name__ == "__main__":
+    main()
