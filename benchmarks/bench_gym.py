@@ -18,22 +18,36 @@ import time
 import numpy as np
 
 
-def bench_single(env, n_steps: int, action) -> float:
+class Rate(float):
+    """Agent steps per second of wall time; ``.cpu`` per second of this process's CPU time
+    (the machine is shared: the CPU-time rate is what one free core would give)."""
+
+    def __format__(self, spec):
+        return f"{format(float(self), spec)} (cpu {format(self.cpu, spec)})"
+
+
+def _rate(n, t0, c0):
+    r = Rate(n / (time.perf_counter() - t0))
+    r.cpu = n / (time.process_time() - c0)
+    return r
+
+
+def bench_single(env, n_steps: int, action) -> Rate:
     env.reset(seed=0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_steps):
         _, _, te, tr, _ = env.step(action)
         if te or tr:
             env.reset()
-    return n_steps / (time.perf_counter() - t0)
+    return _rate(n_steps, t0, c0)
 
 
-def bench_vector(venv, n_steps: int, action) -> float:
+def bench_vector(venv, n_steps: int, action) -> Rate:
     venv.reset(seed=0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_steps):
         venv.step(action)
-    return n_steps * venv.num_envs / (time.perf_counter() - t0)
+    return _rate(n_steps * venv.num_envs, t0, c0)
 
 
 def main():
@@ -47,7 +61,7 @@ def main():
     import gymnasium as gym
 
     import octoftc.envs  # noqa: F401
-    from octoftc.envs import OctoEnv
+    from octoftc.envs import OctoEnv, OctoVectorEnv
 
     for task, env_id in (("hover", "octoftc/Hover-v0"), ("track", "octoftc/Track-v0")):
         for mode in ("rotors", "rates"):
@@ -61,8 +75,23 @@ def main():
             av = np.tile(a, (args.num_envs, 1))
             bench_vector(venv, 200, av)
             r_vec = bench_vector(venv, args.vec_steps, av)
-            print(f"{env_id:18s} {mode:6s}  one env raw {r_raw:9.0f} /s   gym.make {r_wrap:9.0f} /s   "
-                  f"make_vec({args.num_envs}) {r_vec:10.0f} agent steps/s")
+            print(f"{env_id:18s} {mode:6s}  one env raw {r_raw:7.0f} /s   gym.make {r_wrap:7.0f} /s   "
+                  f"make_vec({args.num_envs}) {r_vec:7.0f} agent steps/s")
+
+    # a policy that does not crash: no faults, the hover action, 4-s episodes (reset every 400 steps)
+    # and the SMC baseline flying Track-v0 with the default random faults (65-s episodes)
+    for label, kw in (("Hover-v0 faults off, 400-step episodes", {"task": "hover", "fault_mode": "off",
+                                                                   "max_episode_steps": 400}),
+                      ("Track-v0 controller=smc, random faults", {"task": "track", "controller": "smc"})):
+        raw = OctoEnv(**kw)
+        a = raw.core.initial_action().astype(np.float32)
+        bench_single(raw, 2000, a)
+        r_raw = bench_single(raw, args.steps, a)
+        venv = OctoVectorEnv(args.num_envs, **kw)
+        av = np.tile(a, (args.num_envs, 1))
+        bench_vector(venv, 200, av)
+        r_vec = bench_vector(venv, args.vec_steps, av)
+        print(f"{label:42s} one env raw {r_raw:7.0f} /s   vector({args.num_envs}) {r_vec:7.0f} agent steps/s")
 
     env = OctoEnv("hover")
     env.reset(seed=0)

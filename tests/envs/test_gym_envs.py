@@ -205,3 +205,36 @@ def test_smc_baseline_scores_like_the_sliding_mode_runs(case):
     rms = float(np.sqrt(np.mean(sq)))
     assert abs(rms - ref) < 0.10 * ref, (rms, ref)
     assert env.episode_metrics()["position_rms_error_m"] == pytest.approx(ref, rel=1e-9)
+
+
+_JIT_SCRIPT = """
+import numpy as np, sys
+import octoftc.envs
+from octoftc.envs import OctoEnv
+out = []
+for mode in ("rotors", "rates"):
+    env = OctoEnv("hover", action_mode=mode, fault_mode={"count": 1, "onset_s": 0.01})
+    obs, _ = env.reset(seed=3)
+    a = env.core.initial_action().astype(np.float32)
+    for i in range(5):
+        obs, r, te, tr, _ = env.step(a)
+    out += [obs.astype(float), [r]]
+np.save(sys.argv[1], np.concatenate(out))
+"""
+
+
+def test_jit_equals_no_jit(tmp_path):
+    """The env kernels run the same functions with NUMBA_DISABLE_JIT=1, with the same numbers."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "run.py"
+    script.write_text(_JIT_SCRIPT)
+    res = {}
+    for flag in ("0", "1"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": flag}
+        subprocess.run([sys.executable, str(script), str(tmp_path / f"{flag}.npy")], check=True, env=env,
+                       timeout=120)
+        res[flag] = np.load(tmp_path / f"{flag}.npy")
+    np.testing.assert_array_equal(res["0"], res["1"])
