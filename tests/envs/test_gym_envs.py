@@ -23,8 +23,9 @@ CONFIGS = [{}, {"action_mode": "rates"}, {"controller": "smc"}, {"fdi_obs": True
 @pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("kwargs", CONFIGS, ids=["rotors", "rates", "smc", "fdi_obs"])
 def test_check_env(env_id, kwargs):
-    env = gym.make(env_id, **kwargs)
-    check_env(env.unwrapped, skip_render_check=True)
+    render = env_id.endswith("Hover-v0") and not kwargs  # the render check builds a figure: once
+    env = gym.make(env_id, render_mode="rgb_array" if render else None, **kwargs)
+    check_env(env.unwrapped, skip_render_check=not render)
     env.close()
 
 

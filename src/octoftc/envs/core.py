@@ -54,16 +54,19 @@ CONTROLLERS = ("agent", "smc")
 
 def _copy_into(src, dst, path="state"):
     """Copy a fresh record into a live one of the same layout (arrays in place, generators'
-    states, nested NamedTuples); constants must agree."""
-    if isinstance(dst, np.ndarray):
-        np.copyto(dst, src)
-    elif isinstance(dst, np.random.Generator):
-        dst.bit_generator.state = src.bit_generator.state
-    elif isinstance(dst, tuple) and hasattr(dst, "_fields"):
-        for name, a, b in zip(dst._fields, src, dst):
-            _copy_into(a, b, f"{path}.{name}")
-    elif not (dst == src or (isinstance(dst, float) and math.isnan(dst) and math.isnan(src))):
-        raise RuntimeError(f"{path}: constant {dst!r} would change to {src!r} on reset")
+    states, nested NamedTuples); constants must agree (RuntimeError naming the field)."""
+    ndarray, Generator = np.ndarray, np.random.Generator
+    stack = [(src, dst, None)]
+    while stack:
+        a, b, name = stack.pop()
+        if isinstance(b, ndarray):
+            np.copyto(b, a)
+        elif isinstance(b, tuple):
+            stack.extend(zip(a, b, getattr(b, "_fields", range(len(b)))))
+        elif isinstance(b, Generator):
+            b.bit_generator.state = a.bit_generator.state
+        elif not (b == a or (isinstance(b, float) and math.isnan(b) and math.isnan(a))):
+            raise RuntimeError(f"{path}: constant {name} = {b!r} would change to {a!r} on reset")
 
 
 class Core:
