@@ -49,6 +49,9 @@ def hover(changes, **kw):
 
 @pytest.mark.parametrize("stage,kind,changes", COMBOS, ids=IDS)
 def test_hover_holds(stage, kind, changes):
+    if not getattr(registry.kind_module(stage, kind), "CONFORMANCE_HOVER", True):
+        pytest.skip(f"{stage} kind {kind!r} holds set points given from outside, not a position "
+                    "(its own tests fly it: tests/envs)")
     res = simulate(hover(changes, duration_s=3.0, **{"wind.enabled": False, "noise.enabled": False}))
     assert res.completed, res.failure
     m = res.metrics

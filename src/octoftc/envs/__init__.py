@@ -22,10 +22,8 @@ try:
 except ImportError as exc:  # pragma: no cover
     raise ImportError("octoftc.envs needs gymnasium: pip install 'octoftc[gym]'") from exc
 
-from ..sim.registry import CONTROLLERS
 
-# the low-level stage of action_mode="rates" (one registration, as every kind)
-CONTROLLERS.setdefault("rates", "octoftc.envs.rates")
+# the low-level stage of action_mode="rates" is the controller kind "rates" (octoftc.control.rates)
 
 from .core import OMEGA_MAX_HOVER_FACTOR, REWARD_WEIGHTS, Core  # noqa: E402
 from .env import OctoEnv, OctoVectorEnv  # noqa: E402

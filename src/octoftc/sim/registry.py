@@ -27,6 +27,7 @@ CONTROLLERS = {
     "smc": "octoftc.control.smc",
     "px4": "octoftc.control.px4",
     "indi": "octoftc.control.indi",
+    "rates": "octoftc.control.rates",
 }
 FDI_KINDS = {
     "oracle": "octoftc.estimation.oracle",

@@ -30,6 +30,11 @@ from .._numba import inline_kernel, kernel
 from ..scenarios.stage_config import StageConfig
 
 
+#: For the shared conformance suite: this kind holds set points given from outside (the
+#: Gymnasium env writes them into its State), not a position, so "hover holds" does not apply.
+CONFORMANCE_HOVER = False
+
+
 class Config(StageConfig):
     """``[controller] kind = "rates"``: thrust and body-rate set points from outside (the Gym env)."""
 
