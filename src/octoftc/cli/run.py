@@ -77,7 +77,8 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
         no_wind: bool = typer.Option(False, "--no-wind", help="still air"),
         no_noise: bool = typer.Option(False, "--no-noise", help="noise-free sensors"),
         no_plots: bool = typer.Option(False, "--no-plots", help="skip figures"),
-        overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing --out folder whole")) -> None:
+        overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing --out folder whole"),
+        animate: bool = typer.Option(False, "--animate", help="also write flight.mp4 (octoftc animate) after the run")) -> None:
     """Fly one scenario; write metrics.json, timeseries.nc, scenario.toml and figures/ to --out.
 
     The folder is written atomically (a temporary folder beside it, renamed when complete);
@@ -136,6 +137,15 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
     if m.get("non_finite"):
         typer.echo(f"  non-finite metrics written as null: {', '.join(m['non_finite'])}", err=True)
     typer.echo(f"  wrote {out}/")
+    if animate and res.log.shape[0] > 0:
+        from rich.progress import Progress
+
+        from ..analysis.animate import animate_run
+
+        with Progress() as prog:
+            task = prog.add_task("animating", total=None)
+            path = animate_run(out, out / "flight.mp4", progress=lambda d, n: prog.update(task, completed=d, total=n))
+        typer.echo(f"  wrote {path}")
     if not res.completed:
         raise typer.Exit(EXIT_DIVERGED)
 
