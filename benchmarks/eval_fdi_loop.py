@@ -22,7 +22,35 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 WINDS = ("paper-indoor", "moderate")
-CASE_SETS = {"case2": None, "case3": [2, 4, 5, 7], "case4": [1, 2, 3, 5, 6], "case5": [2, 3, 4, 6, 7, 8]}
+CASE_SETS = ("case2", "case3", "case4", "case5")
+
+
+def flyable_order(w_final):
+    """The first order (lexicographic) in which the failed rotors can fail one by one so that
+    every intermediate set keeps the level hover of its mode (with yaw in full mode: the
+    sets without it are the 'spin-only' sets the SMC cannot hold, docs/campaigns.md)."""
+    import itertools
+
+    import octoftc
+    from octoftc.allocation.modes import MODE_FULL, MODE_NO_YAW, control_mode
+    from octoftc.plant.geometry import hover_trim
+
+    veh = octoftc.load_vehicle("storm8")
+    B = octoftc.effectiveness_matrix(veh)
+    failed = [i for i, v in enumerate(w_final) if v < 1]
+    for perm in itertools.permutations(failed):
+        ok = True
+        w = np.ones(8)
+        for i in perm[:-1]:
+            w[i] = w_final[i]
+            m = control_mode(B, w)
+            rows = (0, 1, 2, 3) if m == MODE_FULL else (0, 1, 2) if m == MODE_NO_YAW else None
+            if rows is None or not hover_trim(B, veh.weight_N, w, rows=rows)[0]:
+                ok = False
+                break
+        if ok:
+            return [i + 1 for i in perm]
+    return [i + 1 for i in failed]
 
 
 def _fly(args):
@@ -64,9 +92,10 @@ def main():
             jobs["healthy"].append((a.kind, wind, s, [], 65.0, None))
     from octoftc.scenarios.builtin import TABLE4
 
-    for case, order in CASE_SETS.items():
+    orders = {}
+    for case in CASE_SETS:
         w = TABLE4[case][1]
-        failed = order or [i + 1 for i, v in enumerate(w) if v < 1]
+        failed = orders[case] = flyable_order(w)
         ev = [{"rotor": r, "onset_s": 20.0 + 5.0 * k, "effectiveness": float(w[r - 1])} for k, r in enumerate(failed)]
         last = 20.0 + 5.0 * (len(failed) - 1)
         jobs["sequence"].append((a.kind, "paper-indoor", 1, ev, 65.0, last + 2.0))
@@ -93,7 +122,7 @@ def main():
     summary["healthy"] = {"runs": len(h), "false_alarms": sum(r["false_alarms"] for r in h),
                           "runs_with_false_alarm": sum(r["false_alarms"] > 0 for r in h),
                           "completed": sum(r["completed"] for r in h)}
-    summary["sequence"] = [{"case": c, "completed": r["completed"], "rms_after_last_2s": r["rms"],
+    summary["sequence"] = [{"case": c, "order": orders[c], "completed": r["completed"], "rms_after_last_2s": r["rms"],
                             "failure": r["failure"], "detected": sum(e["delay_s"] is not None for e in r["events"]),
                             "faults": len(r["events"])} for c, r in zip(CASE_SETS, out["sequence"])]
     steps = sum(r["steps"] for v in out.values() for r in v)
