@@ -10,9 +10,19 @@ A campaign flies every combination of
 * a fault *onset* time (0 = failed from the start, as in the paper; t > 0 = the rotors
   fail in flight at t, ``faults.onset_s``);
 * a wind-and-noise *seed*: seed k of ``--seeds N`` is ``seed + k`` for every fault set, so
-  that all sets are compared on the same gusts and the same sensor noise.
+  that all sets are compared on the same gusts and the same sensor noise;
 
-Runs are numbered in that nested order (set, level, onset, seed). Nothing about a run
+and, for a comparison (``octoftc compare``, :mod:`octoftc.campaign.compare`), two outer axes:
+
+* a *controller*: a named set of scenario changes (:data:`~octoftc.campaign.compare.CONTROLLER_PRESETS`,
+  e.g. ``px4`` = ``controller.kind px4`` + ``allocation.kind seqdesat``); the changes are
+  stored in the spec (:attr:`SweepSpec.controller_changes`), so the workers and ``--resume``
+  never depend on the table's current contents;
+* a *wind preset* (``wind.preset``: paper-indoor, light, moderate, severe).
+
+Runs are numbered in that nested order (controller, wind, set, level, onset, seed); without
+the two comparison axes (empty lists, as ``octoftc sweep``) the order is (set, level, onset,
+seed) and run ids are unchanged. Nothing about a run
 depends on the executor that flies it: its scenario is a pure function of the spec and its
 index.
 """
@@ -148,6 +158,13 @@ class SweepSpec(BaseModel):
     wind: bool = True
     noise: bool = True
     rotor_speed_max_rpm: Annotated[float, Field(gt=0.0)] | None = None
+    #: Comparison axis: controller names (empty = the base scenario's controller only).
+    controllers: list[str] = []
+    #: The scenario changes of each name in :attr:`controllers` (dotted keys; a whole stage
+    #: table such as ``{"controller": {"kind": "px4"}}`` replaces that table).
+    controller_changes: dict[str, dict] = {}
+    #: Comparison axis: wind presets (empty = the base scenario's preset only).
+    winds: list[str] = []
     #: The base scenario fully resolved (vehicle contents embedded): what the runs fly.
     #: Workers build every run from it (they never re-read a file), and the digest covers
     #: it, so ``--resume`` refuses a scenario or vehicle file edited since the sweep began.
@@ -190,29 +207,68 @@ class SweepSpec(BaseModel):
 
     @property
     def n_runs(self) -> int:
-        return len(self.sets) * len(self.effectiveness) * len(self.onsets) * self.seeds
+        return (max(1, len(self.controllers)) * max(1, len(self.winds)) * len(self.sets) * len(self.effectiveness)
+                * len(self.onsets) * self.seeds)
 
     @cached_property
     def runs(self) -> list["RunSpec"]:
         out = []
         i = 0
-        for label, base in self.sets:
-            for level in self.effectiveness:
-                w = tuple(level * b for b in base)
-                for onset in self.onsets:
-                    for k in range(self.seeds):
-                        out.append(RunSpec(index=i, label=label, mask=_mask_of(w), w=w, level=level, onset_s=onset,
-                                           seed_index=k, seed=self.seed + k))
-                        i += 1
+        for ctrl in self.controllers or [None]:
+            for wind in self.winds or [None]:
+                for label, base in self.sets:
+                    for level in self.effectiveness:
+                        w = tuple(level * b for b in base)
+                        for onset in self.onsets:
+                            for k in range(self.seeds):
+                                out.append(RunSpec(index=i, label=label, mask=_mask_of(w), w=w, level=level,
+                                                   onset_s=onset, seed_index=k, seed=self.seed + k, controller=ctrl,
+                                                   wind=wind))
+                                i += 1
         return out
+
+    @cached_property
+    def bases_cache(self) -> dict:
+        """(controller, wind) -> base scenario, filled by :meth:`base_for`."""
+        return {}
+
+    def base_for(self, controller: str | None = None, wind: str | None = None):
+        """The base scenario of one (controller, wind preset) pair of the comparison axes:
+        the stored scenario with the controller's changes and the wind preset applied, then
+        the sweep-wide changes (as :attr:`base`). ``None, None`` is :attr:`base`."""
+        if controller is None and wind is None:
+            return self.base
+        key = (controller, wind)
+        cache = self.bases_cache
+        if key not in cache:
+            sc = self.base_scenario
+            ch = dict(self.controller_changes[controller]) if controller is not None else {}
+            if wind is not None:
+                ch["wind.preset"] = wind
+            if ch:
+                sc = apply_changes(sc, ch)
+            b = self.base
+            cache[key] = sc.with_(log_every=b.log_every, duration_s=b.duration_s, after_s=b.after_s,
+                                  **{"wind.enabled": b.wind.enabled, "noise.enabled": b.noise.enabled,
+                                     "fdi.delay_s": self.fdi_delay_s,
+                                     "limits.rotor_speed_max_rpm": b.limits.rotor_speed_max_rpm})
+        return cache[key]
+
+    def controller_of(self, run: "RunSpec") -> str:
+        """The ``controller`` column of a run: its comparison name, else the controller kind."""
+        return run.controller if run.controller is not None else self.base.controller.kind
+
+    def wind_of(self, run: "RunSpec") -> str:
+        """The ``wind_preset`` column of a run."""
+        return run.wind if run.wind is not None else self.base.wind.preset
 
     def scenario_for(self, run: "RunSpec"):
         """The scenario of one run (a pure function of the spec and the run).
 
-        Equal to ``base.with_(name=..., seed=..., **{"faults.effectiveness": w,
+        Equal to ``base_for(controller, wind).with_(name=..., seed=..., **{"faults.effectiveness": w,
         "faults.onset_s": t})``; built by copying the validated base (the changed values were
         validated with the spec), which saves re-validating the whole scenario per run."""
-        b = self.base
+        b = self.base_for(run.controller, run.wind)
         faults = b.faults.model_copy(update={"effectiveness": [float(v) for v in run.w], "onset_s": float(run.onset_s)})
         return b.model_copy(update={"name": f"sweep-{run.run_id}", "seed": int(run.seed), "faults": faults})
 
@@ -234,17 +290,36 @@ class RunSpec:
     onset_s: float
     seed_index: int
     seed: int
+    controller: str | None = None  # comparison axis (None: the base scenario's controller)
+    wind: str | None = None  # comparison axis (None: the base scenario's wind preset)
 
     @property
     def run_id(self) -> str:
-        return f"{self.label}-L{self.level:g}-t{self.onset_s:g}-s{self.seed}"
+        pre = "".join(f"{v}-" for v in (self.controller, self.wind) if v is not None)
+        return f"{pre}{self.label}-L{self.level:g}-t{self.onset_s:g}-s{self.seed}"
+
+
+def apply_changes(sc, changes: dict):
+    """``sc`` with scenario changes applied: dotted keys (``allocation.weighting``) set one
+    field; a stage key with a table (``controller = {"kind": "px4"}``) replaces that whole
+    table (its other fields at the new kind's defaults). Validated (ConfigError)."""
+    tables = {k: v for k, v in changes.items() if "." not in k and isinstance(v, dict)}
+    if tables:
+        data = sc.model_dump()
+        data.update({k: dict(v) for k, v in tables.items()})
+        from ..scenarios.schema import parse_scenario
+
+        sc = parse_scenario(data, source=f"scenario '{sc.name}'")
+    rest = {k: v for k, v in changes.items() if k not in tables}
+    return sc.with_(**rest) if rest else sc
 
 
 #: CLI option of every spec field (for messages).
 OPTION_OF = {"scenario": "--scenario", "healthy": "--healthy", "effectiveness": "--effectiveness",
              "seeds": "--seeds", "seed": "--seed", "onsets": "--onset", "duration_s": "--duration",
              "after_s": "--after", "fdi_delay_s": "--fdi-delay", "wind": "--no-wind", "noise": "--no-noise",
-             "rotor_speed_max_rpm": "--rotor-speed-max"}
+             "rotor_speed_max_rpm": "--rotor-speed-max", "controllers": "--controllers",
+             "controller_changes": "--controllers", "winds": "--wind"}
 
 
 def _scenario_key(scenario) -> str:
@@ -270,7 +345,8 @@ def _is_number(v) -> bool:
 def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="1", seeds: int = 1, seed: int = 1,
                onsets="0", duration_s: float | None = None, after_s: float | None = None, fdi_delay_s: float = 0.0,
                wind: bool = True, noise: bool = True, rotor_speed_max_rpm: float | None = None,
-               resolved: dict | None = None) -> SweepSpec:
+               resolved: dict | None = None, controllers=None, winds=None,
+               controller_changes: dict | None = None) -> SweepSpec:
     """A validated :class:`SweepSpec` from CLI-style values (strings for the lists).
 
     Defaults are resolved here (``duration_s`` None = the scenario's; ``after_s`` None = the
@@ -278,6 +354,11 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
     None = the scenario's, else the vehicle's), so that a spec compares equal whether a
     default was given explicitly or not. ``resolved``: the resolved base scenario (from a
     stored spec); None = resolve ``scenario`` (read its file) now.
+
+    Comparison axes (``octoftc compare``): ``controllers`` (names, comma separated or a
+    list; each must be in :data:`octoftc.campaign.compare.CONTROLLER_PRESETS`, or in
+    ``controller_changes``, the stored changes of a spec being resumed) and ``winds`` (wind
+    presets). None or empty: no such axis (``octoftc sweep``).
 
     Raises :class:`~octoftc.errors.ConfigError` naming the option and the value.
     """
@@ -338,10 +419,13 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
         raise _bad("--fdi-delay", fdi_delay_s, "the FDI delay must be >= 0 s")
     if rotor_speed_max_rpm is not None and (not math.isfinite(rotor_speed_max_rpm) or rotor_speed_max_rpm <= 0):
         raise _bad("--rotor-speed-max", rotor_speed_max_rpm, "the rotor speed limit must be a positive rpm")
+    ctrl_names, ctrl_changes = _controllers(controllers, controller_changes)
+    wind_names = _winds(winds)
     try:
         spec = SweepSpec(scenario=scenario, healthy=healthy, effectiveness=levels, seeds=seeds, seed=seed, onsets=on,
                          duration_s=duration_s, after_s=after_s, fdi_delay_s=fdi_delay_s, wind=wind, noise=noise,
-                         rotor_speed_max_rpm=rotor_speed_max_rpm, resolved=resolved)
+                         rotor_speed_max_rpm=rotor_speed_max_rpm, resolved=resolved, controllers=ctrl_names,
+                         controller_changes=ctrl_changes, winds=wind_names)
     except ValidationError as exc:
         err = exc.errors()[0]
         field = str(err["loc"][0]) if err.get("loc") else "?"
@@ -362,7 +446,61 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
         spec.base  # noqa: B018
     except ConfigError as exc:
         raise ConfigError(f"invalid sweep: {exc}", field=exc.field, value=exc.value) from None
+    for c in spec.controllers or [None]:  # every (controller, wind) base must validate now
+        for wd in spec.winds or [None]:
+            try:
+                spec.base_for(c, wd)
+            except ConfigError as exc:
+                opt = "--controllers" if c is not None else "--wind"
+                raise _bad(opt, c if c is not None else wd, f"its scenario does not validate on "
+                           f"'{scenario}': {exc}") from None
     return spec
+
+
+def _names(option: str, value) -> list[str]:
+    if value is None:
+        return []
+    parts = value.split(",") if isinstance(value, str) else list(value)
+    out = []
+    for p in parts:
+        if not isinstance(p, str):
+            raise _bad(option, value, f"{p!r} is not a name")
+        p = p.strip()
+        if not p:
+            continue
+        if p in out:
+            raise _bad(option, value, f"{p} is given more than once")
+        out.append(p)
+    if isinstance(value, str) and value.strip() and not out:
+        raise _bad(option, value, "give at least one name")
+    return out
+
+
+def _controllers(value, stored: dict | None) -> tuple[list[str], dict[str, dict]]:
+    """Controller names and their scenario changes: from the stored spec (resume) if it
+    names them, else from the preset table."""
+    from .compare import CONTROLLER_PRESETS
+
+    names = _names("--controllers", value)
+    changes = {}
+    for n in names:
+        if stored and n in stored:
+            changes[n] = stored[n]
+        elif n in CONTROLLER_PRESETS:
+            changes[n] = dict(CONTROLLER_PRESETS[n].changes)
+        else:
+            raise _bad("--controllers", n, f"unknown controller; known: {', '.join(CONTROLLER_PRESETS)}")
+    return names, changes
+
+
+def _winds(value) -> list[str]:
+    from ..environment.dryden import WIND_PRESETS
+
+    names = _names("--wind", value)
+    for n in names:
+        if n not in WIND_PRESETS:
+            raise _bad("--wind", n, f"unknown wind preset; known: {', '.join(WIND_PRESETS)}")
+    return names
 
 
 def spec_from_json(text: str) -> SweepSpec:
@@ -371,7 +509,9 @@ def spec_from_json(text: str) -> SweepSpec:
                       seeds=data["seeds"], seed=data["seed"], onsets=data["onsets"], duration_s=data["duration_s"],
                       after_s=data.get("after_s"),
                       fdi_delay_s=data["fdi_delay_s"], wind=data["wind"], noise=data["noise"],
-                      rotor_speed_max_rpm=data["rotor_speed_max_rpm"], resolved=data.get("resolved") or None)
+                      rotor_speed_max_rpm=data["rotor_speed_max_rpm"], resolved=data.get("resolved") or None,
+                      controllers=data.get("controllers") or None, winds=data.get("winds") or None,
+                      controller_changes=data.get("controller_changes") or None)
 
 
 def describe_changes(old, new, prefix: str = "") -> list[str]:
