@@ -234,12 +234,17 @@ def baseline_wins(df) -> list[str]:
         only = fm.get((b, ref), [])
         if only:
             out.append(f"**{b}** flies {len(only)} set(s) that **{ref}** does not: {_list(only)}.")
-        ob, orf = o[o["controller"] == b].set_index("set"), o[o["controller"] == ref].set_index("set")
-        for s in ob.index:
-            if s in orf.index and ob.loc[s, "flies"] and orf.loc[s, "flies"] and \
-                    ob.loc[s, "rms_median_m"] < orf.loc[s, "rms_median_m"]:
-                out.append(f"**{b}** tracks {s} more closely than **{ref}**: median position RMS "
-                           f"{ob.loc[s, 'rms_median_m']:.4f} m against {orf.loc[s, 'rms_median_m']:.4f} m.")
+        for w in wl:
+            ow = o if w == reference_wind(df) else set_outcomes(df, w)
+            where = "" if w == reference_wind(df) else f"In the {w} wind, "
+            out += _rms_wins(ow, b, ref, where)
+            if w != reference_wind(df):
+                d = _base(df, w)
+                pb = d.loc[d["controller"] == b, "completed"].mean()
+                pr = d.loc[d["controller"] == ref, "completed"].mean()
+                if pb > pr:
+                    out.append(f"{where}**{b}** survives more runs than **{ref}** ({100 * pb:.0f} % against "
+                               f"{100 * pr:.0f} %).")
         lb, lr = largest.get(b), largest.get(ref)
         if len(wl) > 1 and (lb is not None) and (lr is None or wl.index(lb) > wl.index(lr)):
             out.append(f"**{b}** still completes every run up to the **{lb}** wind, **{ref}** only up to "
@@ -252,6 +257,23 @@ def baseline_wins(df) -> list[str]:
                 out.append(f"With the rotors failing in flight at {t:g} s, **{b}** survives more runs than **{ref}** "
                            f"({100 * pb:.0f} % against {100 * pr:.0f} %).")
     return out
+
+
+def _rms_wins(o, b: str, ref: str, where: str = "") -> list[str]:
+    """Sentences for the sets both fly on which ``b``'s median position RMS is lower."""
+    import numpy as np
+
+    ob, orf = o[o["controller"] == b].set_index("set"), o[o["controller"] == ref].set_index("set")
+    both = [s for s in ob.index if s in orf.index and ob.loc[s, "flies"] and orf.loc[s, "flies"]]
+    better = [s for s in both if ob.loc[s, "rms_median_m"] < orf.loc[s, "rms_median_m"]]
+    pre = where + "**"
+    if len(better) <= 5:
+        return [f"{pre}{b}** tracks {s} more closely than **{ref}**: median position RMS "
+                f"{ob.loc[s, 'rms_median_m']:.4f} m against {orf.loc[s, 'rms_median_m']:.4f} m." for s in better]
+    ratio = float(np.median([ob.loc[s, "rms_median_m"] / orf.loc[s, "rms_median_m"] for s in better]))
+    return [f"{pre}{b}** tracks {len(better)} of the {len(both)} sets both fly more closely than **{ref}** "
+            f"(median ratio of the position RMS {ratio:.2g}; median {float(np.median(ob.loc[better, 'rms_median_m'])):.4f} m "
+            f"against {float(np.median(orf.loc[better, 'rms_median_m'])):.4f} m), e.g. {_list(better, 6)}."]
 
 
 def _list(sets, n: int = 12) -> str:
