@@ -166,3 +166,15 @@ def test_wind_curve_largest_preset():
     assert sets == ["case1"] and list(frac.columns) == ["paper-indoor", "light", "moderate"]
     # px4 fails at light: "still completes" stops there even though it completes moderate
     assert largest == {"smc": "light", "px4": "paper-indoor"}
+
+
+def test_report_without_onset_zero(small, tmp_path):
+    """Only in-flight faults flown: the set-by-set sections use that onset and say so."""
+    from octoftc.campaign.compare import write_report
+
+    df = load_results(small)
+    df = df[df["onset_s"] == 0.5]
+    text = write_report(tmp_path, df=df).read_text()
+    assert "faults in flight at 0.5 s" in text and "faults from the start" not in text
+    assert "Only onset 0.5 s was flown" in text
+    assert (tmp_path / "figures" / "compare_survival_by_size.png").is_file()

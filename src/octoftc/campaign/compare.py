@@ -109,13 +109,25 @@ def sets_of(df) -> list[str]:
     return list(dict.fromkeys(df.sort_values("run_index")["set"]))
 
 
-def _base(df, wind=None, onset=0.0):
-    """Rows at one wind preset (default: the reference wind) and one onset."""
+def reference_onset(df) -> float:
+    """The onset of the set-by-set figures: 0 (faults from the start) if flown, else the earliest."""
+    on = sorted(float(t) for t in df["onset_s"].unique())
+    return 0.0 if 0.0 in on else on[0]
+
+
+def _onset_words(t: float) -> str:
+    return "faults from the start" if t == 0 else f"faults in flight at {t:g} s"
+
+
+def _base(df, wind=None, onset=None):
+    """Rows at one wind preset (default: the reference wind) and one onset (default: the
+    reference onset)."""
     wind = reference_wind(df) if wind is None else wind
+    onset = reference_onset(df) if onset is None else onset
     return df[(df["wind_preset"] == wind) & (df["onset_s"] == onset)]
 
 
-def survival_by_size(df, wind=None, onset: float = 0.0):
+def survival_by_size(df, wind=None, onset: float | None = None):
     """Fraction of runs completed, controller x number of healthy rotors (DataFrame)."""
     d = _base(df, wind, onset)
     tab = d.groupby(["controller", "n_healthy"])["completed"].mean().unstack("n_healthy")
@@ -123,7 +135,7 @@ def survival_by_size(df, wind=None, onset: float = 0.0):
     return tab[sorted(tab.columns, reverse=True)]
 
 
-def set_outcomes(df, wind=None, onset: float = 0.0):
+def set_outcomes(df, wind=None, onset: float | None = None):
     """Per controller and set: runs, runs completed, flies (every seed completed), median,
     25 % and 75 % of the position RMS error of the completed runs [m]."""
     d = _base(df, wind, onset)
@@ -149,7 +161,7 @@ def _first_failure(g) -> str:
     return f"{r['failure_reason']} at {r['failure_time_s']:.2f} s" if r["failure_reason"] else "diverged"
 
 
-def wind_curve(df, onset: float = 0.0, sets=None):
+def wind_curve(df, onset: float | None = None, sets=None):
     """Per controller: the fraction of runs completed at each wind preset (over the sets
     flown; the Table 4 cases when they were flown) and the largest preset at which the
     controller still completes every run of those sets (at that preset and every milder one
@@ -163,6 +175,7 @@ def wind_curve(df, onset: float = 0.0, sets=None):
     if sets is None:
         cases = [s for s in sets_of(df) if s in TABLE4]
         sets = cases if cases else sets_of(df)
+    onset = reference_onset(df) if onset is None else onset
     d = df[(df["onset_s"] == onset) & (df["set"].isin(sets))]
     winds = winds_of(d)
     frac = d.groupby(["controller", "wind_preset"])["completed"].mean().unstack("wind_preset")
@@ -192,7 +205,7 @@ def onset_comparison(df, wind=None):
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
-def flies_matrix(df, wind=None, onset: float = 0.0):
+def flies_matrix(df, wind=None, onset: float | None = None):
     """{(A, B): [sets that A flies (every seed) and B does not]} for every ordered pair."""
     o = set_outcomes(df, wind, onset)
     flies = {c: set(g.loc[g["flies"], "set"]) for c, g in o.groupby("controller")}
@@ -312,7 +325,7 @@ def fig_survival_by_size(df, path: Path) -> Path:
     ax.set_xlabel("healthy rotors")
     ax.set_ylabel("runs survived [%]")
     ax.set_ylim(0, 105)
-    ax.set_title(f"Survival by set size ({reference_wind(df)} wind, faults from the start)")
+    ax.set_title(f"Survival by set size ({reference_wind(df)} wind, {_onset_words(reference_onset(df))})")
     ax.legend(fontsize=8, ncol=min(4, n))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -487,6 +500,7 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
     winds = winds_of(df)
     onsets = sorted(float(t) for t in df["onset_s"].unique())
     ref_w = reference_wind(df)
+    ref_o = _onset_words(reference_onset(df))
     summary = {}
     try:
         summary = json.loads((out / "summary.json").read_text())
@@ -521,7 +535,7 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
     L += ["## Survival by set size", "", "![survival by set size](figures/compare_survival_by_size.png)", ""]
     fig_survival_by_size(df, figdir / "compare_survival_by_size.png")
     tab = survival_by_size(df)
-    L += [f"Runs completed ({ref_w} wind, faults from the start):", "",
+    L += [f"Runs completed ({ref_w} wind, {ref_o}):", "",
           _md_table(["controller"] + [f"{k} healthy" for k in tab.columns],
                     [[c] + [_pct(v) for v in tab.loc[c]] for c in tab.index]), ""]
 
@@ -545,7 +559,7 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
                     cell += f" {g['completed']}/{g['runs']} survived ({g['first_failure']})"
                 r.append(cell.strip())
             rows.append(r)
-        L += [f"Median [25 %, 75 %] over the completed runs [m], {ref_w} wind, faults from the start:", "",
+        L += [f"Median [25 %, 75 %] over the completed runs [m], {ref_w} wind, {ref_o}:", "",
               _md_table(["set"] + ctrls, rows), ""]
     else:
         L += [f"{len(sets_of(df))} sets: per-set boxes are drawn for sweeps of at most 24 sets; by controller "
@@ -564,7 +578,7 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
         L += [f"Only the {winds[0]} wind was flown; add `--wind paper-indoor,light,moderate,severe` for the curve.", ""]
     what = (f"Cases {', '.join(s[4:] for s in wsets)}" if all(s.startswith("case") for s in wsets)
             else f"the {len(wsets)} sets flown")
-    wd = df[(df["onset_s"] == 0.0) & df["set"].isin(wsets)]
+    wd = df[(df["onset_s"] == reference_onset(df)) & df["set"].isin(wsets)]
     first_fail = {}
     for c in frac.index:
         for w in winds:
@@ -574,7 +588,7 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
                 first_fail[c] = f"{w}: {_list(bad, 6)}"
                 break
     L += [f"Largest preset at which each controller still completes every run of {what} (at it and every milder "
-          "preset flown; faults from the start), the runs completed at each preset, and the sets that fail first:",
+          f"preset flown; {ref_o}), the runs completed at each preset, and the sets that fail first:",
           "", _md_table(["controller", "completes all up to"] + winds + ["first failures"],
                         [[c, largest[c] or "none"] + [_pct(v) for v in frac.loc[c]] + [first_fail.get(c, "")]
                          for c in frac.index]), ""]
@@ -608,7 +622,7 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
     if len(ctrls) > 1:
         fig_flies_matrix(df, figdir / "compare_flies_matrix.png")
         L += ["![flies matrix](figures/compare_flies_matrix.png)", "",
-              f"A set is *flown* when every seed completes ({ref_w} wind, faults from the start).", ""]
+              f"A set is *flown* when every seed completes ({ref_w} wind, {ref_o}).", ""]
         fm = flies_matrix(df)
         for (a, b), s in fm.items():
             if s:
