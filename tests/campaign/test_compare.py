@@ -175,6 +175,6 @@ def test_report_without_onset_zero(small, tmp_path):
     df = load_results(small)
     df = df[df["onset_s"] == 0.5]
     text = write_report(tmp_path, df=df).read_text()
-    assert "faults in flight at 0.5 s" in text and "faults from the start" not in text
+    assert "wind, faults in flight at 0.5 s)" in text and "wind, faults from the start)" not in text
     assert "Only onset 0.5 s was flown" in text
     assert (tmp_path / "figures" / "compare_survival_by_size.png").is_file()
