@@ -165,6 +165,11 @@ class SweepSpec(BaseModel):
     controller_changes: dict[str, dict] = {}
     #: Comparison axis: wind presets (empty = the base scenario's preset only).
     winds: list[str] = []
+    #: Axis: FDI kinds (``--fdi kalman,smo``; empty = the base scenario's ``[fdi]`` table only).
+    fdis: list[str] = []
+    #: ``--sequence S``: the set's failed rotors fail one by one, S s apart (rotor order),
+    #: starting at the run's onset (None: all at the onset).
+    sequence_s: Annotated[float, Field(gt=0.0)] | None = None
     #: The base scenario fully resolved (vehicle contents embedded): what the runs fly.
     #: Workers build every run from it (they never re-read a file), and the digest covers
     #: it, so ``--resume`` refuses a scenario or vehicle file edited since the sweep began.
@@ -179,7 +184,9 @@ class SweepSpec(BaseModel):
     def base(self):
         """The resolved base scenario with the sweep-wide changes applied."""
         sc = self.base_scenario
-        ch = {"log_every": 0, "wind.enabled": self.wind, "noise.enabled": self.noise, "fdi.delay_s": self.fdi_delay_s}
+        ch = {"log_every": 0, "wind.enabled": self.wind, "noise.enabled": self.noise}
+        if sc.fdi.kind == "oracle":
+            ch["fdi.delay_s"] = self.fdi_delay_s
         if self.duration_s is not None:
             ch["duration_s"] = self.duration_s
         if self.after_s is not None:
@@ -207,8 +214,8 @@ class SweepSpec(BaseModel):
 
     @property
     def n_runs(self) -> int:
-        return (max(1, len(self.controllers)) * max(1, len(self.winds)) * len(self.sets) * len(self.effectiveness)
-                * len(self.onsets) * self.seeds)
+        return (max(1, len(self.controllers)) * max(1, len(self.winds)) * max(1, len(self.fdis)) * len(self.sets)
+                * len(self.effectiveness) * len(self.onsets) * self.seeds)
 
     @cached_property
     def runs(self) -> list["RunSpec"]:
@@ -216,15 +223,16 @@ class SweepSpec(BaseModel):
         i = 0
         for ctrl in self.controllers or [None]:
             for wind in self.winds or [None]:
-                for label, base in self.sets:
-                    for level in self.effectiveness:
-                        w = tuple(level * b for b in base)
-                        for onset in self.onsets:
-                            for k in range(self.seeds):
-                                out.append(RunSpec(index=i, label=label, mask=_mask_of(w), w=w, level=level,
-                                                   onset_s=onset, seed_index=k, seed=self.seed + k, controller=ctrl,
-                                                   wind=wind))
-                                i += 1
+                for fdi in self.fdis or [None]:
+                    for label, base in self.sets:
+                        for level in self.effectiveness:
+                            w = tuple(level * b for b in base)
+                            for onset in self.onsets:
+                                for k in range(self.seeds):
+                                    out.append(RunSpec(index=i, label=label, mask=_mask_of(w), w=w, level=level,
+                                                       onset_s=onset, seed_index=k, seed=self.seed + k, controller=ctrl,
+                                                       wind=wind, fdi=fdi))
+                                    i += 1
         return out
 
     @cached_property
@@ -232,25 +240,27 @@ class SweepSpec(BaseModel):
         """(controller, wind) -> base scenario, filled by :meth:`base_for`."""
         return {}
 
-    def base_for(self, controller: str | None = None, wind: str | None = None):
+    def base_for(self, controller: str | None = None, wind: str | None = None, fdi: str | None = None):
         """The base scenario of one (controller, wind preset) pair of the comparison axes:
         the stored scenario with the controller's changes and the wind preset applied, then
         the sweep-wide changes (as :attr:`base`). ``None, None`` is :attr:`base`."""
-        if controller is None and wind is None:
+        if controller is None and wind is None and fdi is None:
             return self.base
-        key = (controller, wind)
+        key = (controller, wind, fdi)
         cache = self.bases_cache
         if key not in cache:
             sc = self.base_scenario
             ch = dict(self.controller_changes[controller]) if controller is not None else {}
             if wind is not None:
                 ch["wind.preset"] = wind
+            if fdi is not None:
+                ch["fdi"] = {"kind": fdi}
             if ch:
                 sc = apply_changes(sc, ch)
             b = self.base
+            extra = {"fdi.delay_s": self.fdi_delay_s} if sc.fdi.kind == "oracle" else {}
             cache[key] = sc.with_(log_every=b.log_every, duration_s=b.duration_s, after_s=b.after_s,
-                                  **{"wind.enabled": b.wind.enabled, "noise.enabled": b.noise.enabled,
-                                     "fdi.delay_s": self.fdi_delay_s,
+                                  **{"wind.enabled": b.wind.enabled, "noise.enabled": b.noise.enabled, **extra,
                                      "limits.rotor_speed_max_rpm": b.limits.rotor_speed_max_rpm})
         return cache[key]
 
@@ -268,8 +278,17 @@ class SweepSpec(BaseModel):
         Equal to ``base_for(controller, wind).with_(name=..., seed=..., **{"faults.effectiveness": w,
         "faults.onset_s": t})``; built by copying the validated base (the changed values were
         validated with the spec), which saves re-validating the whole scenario per run."""
-        b = self.base_for(run.controller, run.wind)
-        faults = b.faults.model_copy(update={"effectiveness": [float(v) for v in run.w], "onset_s": float(run.onset_s)})
+        b = self.base_for(run.controller, run.wind, run.fdi)
+        if self.sequence_s is not None:  # one event per failed rotor, in rotor order, sequence_s apart
+            from ..scenarios.schema import FaultEvent
+
+            failed = [i for i, v in enumerate(run.w) if v < 1.0]
+            ev = [FaultEvent(rotor=i + 1, onset_s=float(run.onset_s + k * self.sequence_s), effectiveness=float(run.w[i]))
+                  for k, i in enumerate(failed)]
+            faults = b.faults.model_copy(update={"effectiveness": [1.0] * len(run.w), "events": ev})
+        else:
+            faults = b.faults.model_copy(update={"effectiveness": [float(v) for v in run.w],
+                                                 "onset_s": float(run.onset_s)})
         return b.model_copy(update={"name": f"sweep-{run.run_id}", "seed": int(run.seed), "faults": faults})
 
     def to_json(self) -> str:
@@ -292,10 +311,11 @@ class RunSpec:
     seed: int
     controller: str | None = None  # comparison axis (None: the base scenario's controller)
     wind: str | None = None  # comparison axis (None: the base scenario's wind preset)
+    fdi: str | None = None  # axis (None: the base scenario's [fdi] table)
 
     @property
     def run_id(self) -> str:
-        pre = "".join(f"{v}-" for v in (self.controller, self.wind) if v is not None)
+        pre = "".join(f"{v}-" for v in (self.controller, self.wind, self.fdi) if v is not None)
         return f"{pre}{self.label}-L{self.level:g}-t{self.onset_s:g}-s{self.seed}"
 
 
@@ -319,7 +339,7 @@ OPTION_OF = {"scenario": "--scenario", "healthy": "--healthy", "effectiveness": 
              "seeds": "--seeds", "seed": "--seed", "onsets": "--onset", "duration_s": "--duration",
              "after_s": "--after", "fdi_delay_s": "--fdi-delay", "wind": "--no-wind", "noise": "--no-noise",
              "rotor_speed_max_rpm": "--rotor-speed-max", "controllers": "--controllers",
-             "controller_changes": "--controllers", "winds": "--wind"}
+             "controller_changes": "--controllers", "winds": "--wind", "fdis": "--fdi", "sequence_s": "--sequence"}
 
 
 def _scenario_key(scenario) -> str:
@@ -346,7 +366,7 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
                onsets="0", duration_s: float | None = None, after_s: float | None = None, fdi_delay_s: float = 0.0,
                wind: bool = True, noise: bool = True, rotor_speed_max_rpm: float | None = None,
                resolved: dict | None = None, controllers=None, winds=None,
-               controller_changes: dict | None = None) -> SweepSpec:
+               controller_changes: dict | None = None, fdis=None, sequence_s: float | None = None) -> SweepSpec:
     """A validated :class:`SweepSpec` from CLI-style values (strings for the lists).
 
     Defaults are resolved here (``duration_s`` None = the scenario's; ``after_s`` None = the
@@ -421,11 +441,20 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
         raise _bad("--rotor-speed-max", rotor_speed_max_rpm, "the rotor speed limit must be a positive rpm")
     ctrl_names, ctrl_changes = _controllers(controllers, controller_changes)
     wind_names = _winds(winds)
+    from ..sim.registry import FDI_KINDS
+
+    fdi_names = _names("--fdi", fdis)
+    for f in fdi_names:
+        if f not in FDI_KINDS:
+            raise _bad("--fdi", f, f"unknown FDI kind; known: {', '.join(FDI_KINDS)}")
+    if sequence_s is not None and (not _is_number(sequence_s) or not math.isfinite(sequence_s) or sequence_s <= 0):
+        raise _bad("--sequence", sequence_s, "the spacing of sequential failures must be a positive number of seconds")
     try:
         spec = SweepSpec(scenario=scenario, healthy=healthy, effectiveness=levels, seeds=seeds, seed=seed, onsets=on,
                          duration_s=duration_s, after_s=after_s, fdi_delay_s=fdi_delay_s, wind=wind, noise=noise,
                          rotor_speed_max_rpm=rotor_speed_max_rpm, resolved=resolved, controllers=ctrl_names,
-                         controller_changes=ctrl_changes, winds=wind_names)
+                         controller_changes=ctrl_changes, winds=wind_names, fdis=fdi_names,
+                         sequence_s=None if sequence_s is None else float(sequence_s))
     except ValidationError as exc:
         err = exc.errors()[0]
         field = str(err["loc"][0]) if err.get("loc") else "?"
@@ -446,10 +475,11 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
         spec.base  # noqa: B018
     except ConfigError as exc:
         raise ConfigError(f"invalid sweep: {exc}", field=exc.field, value=exc.value) from None
-    for c in spec.controllers or [None]:  # every (controller, wind) base must validate now
+    for c in spec.controllers or [None]:  # every (controller, wind, fdi) base must validate now
         for wd in spec.winds or [None]:
             try:
-                spec.base_for(c, wd)
+                for f in spec.fdis or [None]:
+                    spec.base_for(c, wd, f)
             except ConfigError as exc:
                 opt = "--controllers" if c is not None else "--wind"
                 raise _bad(opt, c if c is not None else wd, f"its scenario does not validate on "
@@ -511,6 +541,7 @@ def spec_from_json(text: str) -> SweepSpec:
                       fdi_delay_s=data["fdi_delay_s"], wind=data["wind"], noise=data["noise"],
                       rotor_speed_max_rpm=data["rotor_speed_max_rpm"], resolved=data.get("resolved") or None,
                       controllers=data.get("controllers") or None, winds=data.get("winds") or None,
+                      fdis=data.get("fdis") or None, sequence_s=data.get("sequence_s"),
                       controller_changes=data.get("controller_changes") or None)
 
 

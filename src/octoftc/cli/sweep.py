@@ -14,7 +14,7 @@ from . import EXIT_INTERRUPTED, app, fail_invalid, fail_output
 
 _SPEC_DEFAULTS = {"scenario": "case1", "healthy": "all", "effectiveness": "1", "seeds": 1, "seed": 1, "onsets": "0",
                   "duration_s": None, "after_s": None, "fdi_delay_s": 0.0, "wind": True, "noise": True,
-                  "rotor_speed_max_rpm": None}
+                  "rotor_speed_max_rpm": None, "fdis": None, "sequence_s": None}
 
 
 def _raise_interrupt(signum, frame):  # SIGTERM -> the same clean stop as Ctrl-C
@@ -41,6 +41,10 @@ def sweep(
                                           "the climb, 10 s]"),
     fdi_delay: Optional[float] = typer.Option(None, "--fdi-delay", help="FDI reports the fault this long after onset "
                                               "[s] [default: 0, ideal]"),
+    fdi: Optional[str] = typer.Option(None, "--fdi", help="FDI kinds, comma separated (oracle, kalman, smo, "
+                                      "thrust-balance): an axis of the sweep [default: the scenario's]"),
+    sequence: Optional[float] = typer.Option(None, "--sequence", help="the set's failed rotors fail one by one, this "
+                                             "many seconds apart (rotor order), from the onset [default: all at once]"),
     no_wind: Optional[bool] = typer.Option(None, "--no-wind", help="still air", show_default=False),
     no_noise: Optional[bool] = typer.Option(None, "--no-noise", help="noise-free sensors", show_default=False),
     rotor_speed_max: Optional[float] = typer.Option(None, "--rotor-speed-max",
@@ -82,7 +86,7 @@ def sweep(
     given = {"scenario": scenario, "healthy": healthy, "effectiveness": effectiveness, "seeds": seeds, "seed": seed,
              "onsets": onset, "duration_s": duration, "after_s": after, "fdi_delay_s": fdi_delay,
              "wind": None if no_wind is None else not no_wind, "noise": None if no_noise is None else not no_noise,
-             "rotor_speed_max_rpm": rotor_speed_max}
+             "rotor_speed_max_rpm": rotor_speed_max, "fdis": fdi, "sequence_s": sequence}
     try:
         values = dict(_SPEC_DEFAULTS)
         if resume:
