@@ -122,8 +122,9 @@ def test_load_run_fdi_from_scenario_and_from_channels(run_dir, tmp_path):
     w = np.asarray(run.scenario.faults.effectiveness)
     assert run.fdi_source == "fdi_w channels"  # the loop logs the report
     before, between, after = run.t < 0.5, (run.t >= 0.5) & (run.t < 0.7), run.t >= 0.7
-    assert np.all(run.w_true[before] == 1.0) and np.all(run.w_true[between | after] == w)
-    assert np.all(run.w_fdi[before | between] == 1.0) and np.all(run.w_fdi[after] == w)
+    # (timeseries.nc stores float32: compare to float32 precision)
+    assert np.all(run.w_true[before] == 1.0) and np.allclose(run.w_true[between | after], w, rtol=1e-6)
+    assert np.all(run.w_fdi[before | between] == 1.0) and np.allclose(run.w_fdi[after], w, rtol=1e-6)
     # without the fdi_w1..n channels (an older run) the report is rebuilt from the scenario
     d2 = tmp_path / "without_fdi"
     shutil.copytree(run_dir, d2)
@@ -134,7 +135,7 @@ def test_load_run_fdi_from_scenario_and_from_channels(run_dir, tmp_path):
     ds.to_netcdf(d2 / "timeseries.nc", engine="h5netcdf")
     run2 = A.load_run(d2)
     assert run2.fdi_source.startswith("scenario")
-    np.testing.assert_array_equal(run2.w_fdi, run.w_fdi)
+    np.testing.assert_allclose(run2.w_fdi, run.w_fdi, rtol=1e-6)
 
 
 @pytest.mark.parametrize("suffix", ["gif", "mp4"])

@@ -487,10 +487,16 @@ def load_run(run_dir: str | Path) -> RunData:
         w_fdi = None
         if all(c in ds for c in fdi_names):
             w_fdi = np.stack([ds[c].to_numpy() for c in fdi_names], axis=1).astype(float)
+        true_names = [f"w_true{i + 1}" for i in range(n)]  # the loop logs the truth (events, ramps)
+        w_true_log = np.stack([ds[c].to_numpy() for c in true_names], axis=1).astype(float) \
+            if all(c in ds for c in true_names) else None
     ok = np.isfinite(t)
     t, x, speed, desired, mode = t[ok], x[ok], speed[ok], desired[ok], mode[ok]
     w_after = np.asarray(sc.faults.effectiveness, float)
-    w_true = np.where((t >= sc.faults.onset_s)[:, None], w_after[None, :], 1.0)
+    if w_true_log is not None:
+        w_true = w_true_log[ok]
+    else:  # an older run folder: rebuilt from the shorthand faults
+        w_true = np.where((t >= sc.faults.onset_s)[:, None], w_after[None, :], 1.0)
     if w_fdi is not None:
         w_fdi = w_fdi[ok]
         src = "fdi_w channels"
