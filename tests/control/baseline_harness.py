@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from octoftc.sim.registry import allocator_step, controller_step, kind_module
+
 from octoftc._numba import kernel
 from octoftc.allocation import seqdesat, wls
 from octoftc.control import indi, px4
@@ -21,6 +23,9 @@ from octoftc.plant.geometry import effectiveness_matrix, hover_trim
 from octoftc.plant.vehicle import load_vehicle
 from octoftc.sim.contracts import REF_SIZE, new_controller_output, new_measured, new_report
 
+for _stage, _kind in (("controller", "px4"), ("controller", "indi"), ("allocation", "seqdesat"), ("allocation", "wls")):
+    kind_module(_stage, _kind)  # registers the Params types for the dispatch
+
 
 @kernel
 def _sense(x, sigma, rng, xm):
@@ -29,9 +34,10 @@ def _sense(x, sigma, rng, xm):
 
 
 @kernel
-def fly_px4(x, n_steps, dt, P, cp, cs, ap, ast, meas, ref, rep, cout, u_max, w_true, sigma, rng,
+def fly(x, n_steps, dt, P, cp, cs, ap, ast, meas, ref, rep, cout, u_max, w_true, sigma, rng,
             k_dist, wind_dist, traj, n_clip_total, T, use_traj, wind_e):
-    """Fly n_steps; traj[k] = (x (12), wrench demand (4), allocated (4), p_d (3)). Returns
+    """Fly n_steps with the controller and allocator kinds of ``cp`` / ``ap`` (the
+    registry's static dispatch); traj[k] = (x (12), wrench demand (4), allocated (4), p_d (3)). Returns
     the step at which the state went non-finite, or n_steps. With ``use_traj`` the
     reference is the paper's manoeuvre (D6) of ``T``; ``wind_e`` (N, 6) is an earth-axes
     Dryden record (rows used cyclically), rotated into body axes each step."""
@@ -51,8 +57,8 @@ def fly_px4(x, n_steps, dt, P, cp, cs, ap, ast, meas, ref, rep, cout, u_max, w_t
             for j in range(9):
                 ref[j] = r9[j]
         _sense(x, sigma, rng, meas.x)
-        px4.step(cp, cs, t, dt, meas, ref, rep, cout)
-        n_clip_total[0] += seqdesat.step(ap, ast, rep, cout, u_max, u, clip)
+        controller_step(cp, cs, t, dt, meas, ref, rep, cout)
+        n_clip_total[0] += allocator_step(ap, ast, rep, cout, u_max, u, clip)
         for i in range(n):
             meas.u_last[i] = u[i]
         for j in range(6):
@@ -77,50 +83,10 @@ def fly_px4(x, n_steps, dt, P, cp, cs, ap, ast, meas, ref, rep, cout, u_max, w_t
     return n_steps
 
 
-@kernel
-def fly_indi(x, n_steps, dt, P, cp, cs, ap, ast, meas, ref, rep, cout, u_max, w_true, sigma, rng,
-             k_dist, wind_dist, traj, n_clip_total, T, use_traj, wind_e):
-    """As :func:`fly_px4` with the INDI controller and the WLS allocator."""
-    n = P.B.shape[1]
-    work = (np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(5))
-    xn = np.zeros(12)
-    wind = np.zeros(6)
-    u = np.zeros(n)
-    clip = np.zeros(n, np.int64)
-    r9 = np.zeros(9)
-    Rt = np.zeros((3, 3))
-    nw = wind_e.shape[0]
-    for k in range(n_steps):
-        t = k * dt
-        if use_traj:
-            reference(t, T, r9)
-            for j in range(9):
-                ref[j] = r9[j]
-        _sense(x, sigma, rng, meas.x)
-        indi.step(cp, cs, t, dt, meas, ref, rep, cout)
-        n_clip_total[0] += wls.step(ap, ast, rep, cout, u_max, u, clip)
-        for i in range(n):
-            meas.u_last[i] = u[i]
-        for j in range(6):
-            wind[j] = wind_dist[j] if k >= k_dist else 0.0
-        if nw > 0:
-            dcm_body_from_earth(x[0], x[1], x[2], Rt)
-            we = wind_e[k % nw]
-            for i in range(3):
-                wind[i] += Rt[i, 0] * we[0] + Rt[i, 1] * we[1] + Rt[i, 2] * we[2]
-                wind[3 + i] += Rt[i, 0] * we[3] + Rt[i, 1] * we[4] + Rt[i, 2] * we[5]
-        rk4_step(x, u, w_true, wind, P, dt, work, xn)
-        for j in range(12):
-            if not math.isfinite(xn[j]):
-                return k
-            x[j] = xn[j]
-            traj[k, j] = x[j]
-        for r in range(4):
-            traj[k, 12 + r] = cout.wrench[r]
-            traj[k, 16 + r] = ast.allocated[r]
-        for j in range(3):
-            traj[k, 20 + j] = ref[j]
-    return n_steps
+
+
+#: the two baselines fly through the same kernel (dispatch on their Params types)
+fly_px4 = fly_indi = fly
 
 
 def setup(kind: str, vehicle="storm8", dt=1e-3, ctrl_config=None, alloc_config=None, w=None):
