@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from octoftc.estimation.replay import run_log
 from octoftc.estimation import DETECTORS, detector_config, detector_module
 from octoftc.estimation.replay import TelemetryConfig, log_arrays, synth_telemetry
 from octoftc.plant.dynamics import plant_params
@@ -53,7 +54,7 @@ def main():
             s = mod.init_state(p)
             meas, rep = new_measured(8), new_report(8)
             t0 = time.process_time()
-            mod.run_log(p, s, X, U, RPM, 0.0, 0.001, meas, rep, *outs)
+            run_log(p, s, X, U, RPM, 0.0, 0.001, meas, rep, *outs)
             if r > 0:
                 times.append(time.process_time() - t0)
         us = statistics.median(times) / N * 1e6

@@ -14,6 +14,7 @@ import pytest
 from octoftc.errors import ConfigError
 from octoftc.estimation import DETECTORS, detector_config, detector_module
 from octoftc.estimation.decision import DecisionConfig, build_decision, decide, init_decision
+from octoftc.estimation.replay import run_log
 from octoftc.estimation.replay import TelemetryConfig, log_arrays, replay, score_replay
 from octoftc.plant.dynamics import plant_params
 from octoftc.scenarios.builtin import builtin_scenario
@@ -102,7 +103,7 @@ def _kalman_covariances(res, p0, excite=True):
     Ps = []
     k0 = 0
     for k1 in (N // 4, N // 2, N):
-        mod.run_log(p, s, X[k0:k1], U[k0:k1], RPM[k0:k1], float(t[k0]), res.scenario.dt_s, meas, rep,
+        run_log(p, s, X[k0:k1], U[k0:k1], RPM[k0:k1], float(t[k0]), res.scenario.dt_s, meas, rep,
                     *(a[k0:k1] for a in out))
         Ps.append(s.P.copy())
         k0 = k1
@@ -210,11 +211,12 @@ from octoftc.estimation import detector_config, detector_module
 from octoftc.plant.vehicle import load_vehicle
 from octoftc.plant.dynamics import plant_params
 from octoftc.sim.contracts import new_measured, new_report
+from octoftc.estimation.replay import run_log
 d = np.load(sys.argv[1]); X, U = d["X"], d["U"]; N = X.shape[0]
 veh = load_vehicle("storm8"); mod = detector_module("kalman")
 p = mod.build(detector_config("kalman"), veh, 0.001, np.asarray(plant_params(veh).B)); s = mod.init_state(p)
 out = (np.zeros((N, 8)), np.zeros((N, 8)), np.zeros(N, np.int64), np.zeros((N, 2)))
-mod.run_log(p, s, X, U, np.full((N, 8), np.nan), float(d["t0"]), 0.001, new_measured(8), new_report(8), *out)
+run_log(p, s, X, U, np.full((N, 8), np.nan), float(d["t0"]), 0.001, new_measured(8), new_report(8), *out)
 print(json.dumps({"w_hat": out[0][-1].tolist(), "w": out[1][-1].tolist(), "v": int(out[2][-1])}))
 """
     outs = []

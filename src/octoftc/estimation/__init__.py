@@ -9,7 +9,6 @@ contract of :mod:`octoftc.sim.contracts` (``Config``, ``Params``, ``State``, ``b
 
 from __future__ import annotations
 
-import importlib
 
 #: ``[fdi] kind`` -> module name
 DETECTORS = {"kalman": "kalman", "smo": "smo", "thrust-balance": "thrust_balance"}
@@ -21,7 +20,9 @@ def detector_module(kind: str):
 
     if kind not in DETECTORS:
         raise ConfigError(f"unknown fdi.kind {kind!r}; allowed: {', '.join(DETECTORS)}", field="fdi.kind", value=kind)
-    return importlib.import_module(f"{__name__}.{DETECTORS[kind]}")
+    from ..sim.registry import kind_module
+
+    return kind_module("fdi", kind)  # the registry's module (its Params type registered for the dispatch)
 
 
 def detector_config(kind: str, data: dict | None = None):

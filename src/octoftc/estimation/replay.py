@@ -19,7 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from .._numba import kernel
 from ..plant.dynamics import STATE_NAMES, plant_params
+from ..sim.registry import fdi_step, kind_module
 from ..sim.contracts import new_measured, new_report
 from . import detector_module
 
@@ -98,9 +100,26 @@ class Replay:
     state: object  # the detector's State after the last step
 
 
+@kernel
+def run_log(params, state, X, U, RPM, t0, dt, meas, report, W_HAT, W, VER, STAT):
+    """Offline driver: the detector's ``step`` (dispatched on its Params type, as in the
+    loop) over recorded rows of measured state X, commands U and telemetry RPM."""
+    for k in range(X.shape[0]):
+        meas.x[:] = X[k]
+        meas.rotor_rpm[:] = RPM[k]
+        meas.u_last[:] = U[k]
+        fdi_step(params, state, t0 + k * dt, dt, meas, meas.u_last, report)
+        W_HAT[k] = report.w_hat
+        W[k] = report.w
+        VER[k] = report.version[0]
+        STAT[k, 0] = state.stat[0]
+        STAT[k, 1] = state.stat[1]
+
+
 def replay(kind: str, config, result, telemetry: TelemetryConfig | None = None) -> Replay:
     """Run detector ``kind`` with ``config`` over ``result``'s log (compiled, one call)."""
     mod = detector_module(kind)
+    kind_module("fdi", kind)  # registers the Params type for the dispatch
     t, X, U = log_arrays(result)
     RPM = synth_telemetry(result, telemetry)
     veh = result.vehicle
@@ -116,7 +135,7 @@ def replay(kind: str, config, result, telemetry: TelemetryConfig | None = None) 
     W = np.zeros((N, n))
     VER = np.zeros(N, np.int64)
     STAT = np.zeros((N, 2))
-    mod.run_log(params, state, X, U, RPM, float(t[0]), float(dt), meas, rep, W_HAT, W, VER, STAT)
+    run_log(params, state, X, U, RPM, float(t[0]), float(dt), meas, rep, W_HAT, W, VER, STAT)
     return Replay(t, W_HAT, W, VER, STAT, true_effectiveness(result, t), state)
 
 

@@ -292,18 +292,3 @@ def step(params, state, t, dt, meas, u_cmd, report):
     for i in range(n):
         state.dec.score[i] = state.J[i]
     decide(params.dec, state.dec, w, t, report)
-
-
-@kernel
-def run_log(params, state, X, U, RPM, t0, dt, meas, report, W_HAT, W, VER, STAT):
-    """Offline driver (:mod:`octoftc.estimation.replay`): :func:`step` over recorded rows."""
-    for k in range(X.shape[0]):
-        meas.x[:] = X[k]
-        meas.rotor_rpm[:] = RPM[k]
-        meas.u_last[:] = U[k]
-        step(params, state, t0 + k * dt, dt, meas, meas.u_last, report)
-        W_HAT[k] = report.w_hat
-        W[k] = report.w
-        VER[k] = report.version[0]
-        STAT[k, 0] = state.stat[0]
-        STAT[k, 1] = state.stat[1]
