@@ -17,6 +17,20 @@
 * ``no-hover``   no level hover at all (for example two adjacent rotors, or any healthy set in
   a half plane of the ring: no non-negative thrusts give zero roll and pitch moment), or the
   mode is ``none``, or hover needs more than the rotor speed limit.
+
+``hover_class`` is the physical ceiling from :func:`octoftc.plant.equilibria.analyse_hover`
+(issue 9), independent of the mode and of any controller:
+
+* ``level``           a level hover that holds yaw exists (omega = 0);
+* ``level-spinning``  a level hover exists only while spinning about body z (yaw free);
+* ``relaxed``         only a relaxed hover (Mueller & D'Andrea): spin about a tilted, body-fixed
+  primary axis, tilt ``relaxed_tilt_deg`` (least tilt found) at ``relaxed_spin_dps``;
+* ``none``            no hover within the rotor limit.
+
+``relaxed_tilt_deg`` is 0 for the level classes and ``relaxed_spin_dps`` the spin rate
+(0 for ``level``, the yaw rate for ``level-spinning``); both are NaN for ``none``. The relaxed
+search needs the vehicle (``classify(..., vehicle=...)``; the cached helpers pass it); without it
+the class is taken from the level trims alone and a set with neither is ``none``.
 """
 
 from __future__ import annotations
@@ -28,10 +42,14 @@ from functools import lru_cache
 import numpy as np
 
 from ..control.allocation import MODE_FULL, MODE_NONE, MODES, control_mode
+from ..errors import ConfigError
+from ..plant.equilibria import HOVER_CLASSES, analyse_hover
 from ..plant.geometry import effectiveness_matrix, hover_trim
-from ..plant.vehicle import load_vehicle
+from ..plant.vehicle import Vehicle, load_vehicle
 
 PREDICTIONS = ("hover", "spin-only", "no-hover")
+__all__ = ["Classification", "classify", "classify_cached", "classify_scenario", "classify_mask",
+           "PREDICTIONS", "HOVER_CLASSES"]
 
 
 @dataclass(frozen=True)
@@ -44,22 +62,50 @@ class Classification:
     reason: str
     trim_max_rpm: float | None  # the largest trim rotor speed of the mode's trim (None if infeasible)
     trim_residual: float  # residual of the mode's trim [N or N m]
+    hover_class: str = "none"  # level | level-spinning | relaxed | none (physical ceiling, issue 9)
+    relaxed_tilt_deg: float = math.nan  # tilt of the primary axis of the least-tilt hover [deg]
+    relaxed_spin_dps: float = math.nan  # its spin rate omega_s [deg/s] (signed; omega = omega_s n)
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def classify(B, w, weight_N: float, u_max: float = math.inf) -> Classification:
+def _hover_class(vehicle: Vehicle | None, geometry: str, w, u_max: float, f4: bool, f3: bool):
+    """(hover_class, tilt_deg, spin_dps) of the physical ceiling."""
+    if vehicle is None:
+        if f4:
+            return "level", 0.0, 0.0
+        return ("level-spinning", 0.0, math.nan) if f3 else ("none", math.nan, math.nan)
+    a = analyse_hover(vehicle, w, u_max, geometry, relaxed="if-needed")
+    if a.level is not None:
+        return "level", 0.0, 0.0
+    if a.spinning is not None:
+        return "level-spinning", 0.0, math.degrees(a.spinning.yaw_rate_radps)
+    h = a.best_relaxed
+    if h is not None:
+        return "relaxed", h.tilt_deg, h.spin_dps
+    return "none", math.nan, math.nan
+
+
+def classify(B, w, weight_N: float, u_max: float = math.inf, vehicle: Vehicle | None = None,
+             geometry: str = "ring") -> Classification:
     """Classify effectiveness ``w`` (n,) on effectiveness matrix ``B`` (4 x n).
 
-    ``u_max`` is the largest rotor command Omega^2 [rpm^2] (inf = no limit)."""
+    ``u_max`` is the largest rotor command Omega^2 [rpm^2] (inf = no limit). ``vehicle`` (whose
+    B it must be, with ``geometry``) enables the relaxed-hover search of ``hover_class``."""
     B = np.asarray(B, dtype=float)
     w = np.asarray(w, dtype=float)
     m = control_mode(B, w)
-    if m == MODE_NONE or not np.any(w > 0):
+    if vehicle is not None and not np.allclose(effectiveness_matrix(vehicle, geometry), B, rtol=1e-12, atol=0.0):
+        raise ConfigError(f"B is not the effectiveness matrix of vehicle {vehicle.name!r} ({geometry})",
+                          field="vehicle", value=vehicle.name)
+    if not np.any(w > 0):
+        return Classification(MODES[m], False, False, False, "no-hover", "no healthy rotor", None, math.nan)
+    if m == MODE_NONE:
+        hc = _hover_class(vehicle, geometry, w, u_max, False, False)
         return Classification(MODES[m], False, False, False, "no-hover",
                               "rank of the healthy columns too low: thrust and a moment axis are not both controllable",
-                              None, math.nan)
+                              None, math.nan, *hc)
     f4, u4, r4 = hover_trim(B, weight_N, w, (0, 1, 2, 3), u_max)
     f3, u3, r3 = hover_trim(B, weight_N, w, (0, 1, 2), u_max)
     if m == MODE_FULL:
@@ -77,20 +123,21 @@ def classify(B, w, weight_N: float, u_max: float = math.inf) -> Classification:
         why = ("a level hover needs rotor speeds above the limit" if unlimited else
                "no non-negative rotor speeds give zero roll and pitch moment (healthy rotors on one side)")
     trim = float(math.sqrt(max(float(np.max(u)), 0.0))) if feas else None
-    return Classification(MODES[m], bool(feas), bool(f4), bool(f3), pred, why, trim, float(r))
+    hc = _hover_class(vehicle, geometry, w, u_max, f4, f3)
+    return Classification(MODES[m], bool(feas), bool(f4), bool(f3), pred, why, trim, float(r), *hc)
 
 
 @lru_cache(maxsize=64)
 def _vehicle(vehicle: str, geometry: str):
     veh = load_vehicle(vehicle)
-    return effectiveness_matrix(veh, geometry), veh.weight_N, veh.rotor_speed_sq_max
+    return effectiveness_matrix(veh, geometry), veh.weight_N, veh.rotor_speed_sq_max, veh
 
 
 @lru_cache(maxsize=4096)
 def classify_cached(vehicle: str, geometry: str, w: tuple[float, ...], u_max: float | None) -> Classification:
     """:func:`classify` of effectiveness ``w`` on a named vehicle (``u_max`` None = its limit)."""
-    B, weight, u_lim = _vehicle(vehicle, geometry)
-    return classify(B, np.asarray(w), weight, u_lim if u_max is None else u_max)
+    B, weight, u_lim, veh = _vehicle(vehicle, geometry)
+    return classify(B, np.asarray(w), weight, u_lim if u_max is None else u_max, vehicle=veh, geometry=geometry)
 
 
 def classify_scenario(sc) -> Classification:

@@ -31,7 +31,7 @@ def fail_invalid(exc: Exception) -> None:
 
 
 def _register() -> None:
-    from . import run, sweep, wind  # noqa: F401  (each module registers its commands on `app`)
+    from . import run, sweep, trim, wind  # noqa: F401  (each module registers its commands on `app`)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,121 @@
+"""``octoftc trim``: hover equilibria of a fault set (level, level-spinning, relaxed, none).
+
+See :mod:`octoftc.plant.equilibria` and docs/spinning.md.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+from typing import Optional
+
+import typer
+
+from ..errors import ConfigError
+from . import app, fail_invalid
+
+
+def _effectiveness_levels(text: str | None) -> list[float]:
+    if text is None:
+        return [1.0]
+    out = []
+    for raw in text.split(","):
+        try:
+            v = float(raw)
+        except ValueError:
+            raise ConfigError(f"--effectiveness {raw.strip()!r} is not a number; give levels in (0, 1], comma "
+                              "separated", field="--effectiveness", value=raw.strip()) from None
+        if not (0.0 < v <= 1.0):
+            raise ConfigError(f"--effectiveness {v!r} is outside (0, 1]", field="--effectiveness", value=v)
+        out.append(v)
+    return out
+
+
+def _fmt_rpm(speeds) -> str:
+    return " ".join(f"{s:.0f}" for s in speeds)
+
+
+def _lines(label: str, a) -> list[str]:
+    out = [f"{label}: class {a.hover_class}"]
+    if a.level is not None:
+        out.append(f"  (a) level hover, no yaw: rotor speeds [rpm] {_fmt_rpm(a.level.rotor_speed_rpm)}")
+    else:
+        out.append("  (a) level hover, no yaw: none")
+    if a.spinning is not None:
+        s = a.spinning
+        out.append(f"  (b) level hover, spinning: r = {math.degrees(s.yaw_rate_radps):+.1f} deg/s, N = "
+                   f"{s.wrench[3]:+.4f} N m, rotor speeds [rpm] {_fmt_rpm(s.rotor_speed_rpm)}")
+    else:
+        out.append("  (b) level hover, spinning: none" + (" (the level hover needs no spin)" if a.level else ""))
+    if a.relaxed:
+        out.append(f"  (c) relaxed hovers ({len(a.relaxed)}, least tilt first):")
+        for h in a.relaxed:
+            nx, ny, nz = h.axis
+            out.append(f"      tilt {h.tilt_deg:6.2f} deg  spin {h.spin_dps:+8.1f} deg/s  n = ({nx:+.3f}, {ny:+.3f}, "
+                       f"{nz:+.3f})  orbit {1000 * h.orbit_radius_m:.1f} mm  rotor speeds [rpm] "
+                       f"{_fmt_rpm(h.rotor_speed_rpm)}")
+    else:
+        out.append("  (c) relaxed hovers: none")
+    return out
+
+
+@app.command("trim")
+def trim(
+    healthy: str = typer.Option(..., "--healthy", help="MASK (n chars 0/1, char i = rotor i+1), caseN, size:K or "
+                                "all; comma separated. More than one set prints the class counts."),
+    vehicle: str = typer.Option("storm8", "--vehicle", help="preset (storm8, quad-x, hexa) or a .toml file"),
+    effectiveness: Optional[str] = typer.Option(None, "--effectiveness", help="levels L in (0, 1]: healthy rotors "
+                                                "get L, failed 0; comma separated [default: 1]"),
+    rotor_speed_max: Optional[float] = typer.Option(None, "--rotor-speed-max",
+                                                    help="rotor speed limit [rpm] [default: the vehicle's]"),
+    geometry: str = typer.Option("ring", "--geometry", help="ring | printed"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON instead of text"),
+) -> None:
+    """Level hover, level hover while spinning, and relaxed hovers (Mueller & D'Andrea) of a fault set."""
+    from ..campaign.spec import parse_healthy
+    from ..plant.equilibria import HOVER_CLASSES, analyse_hover
+    from ..plant.vehicle import load_vehicle
+
+    try:
+        veh = load_vehicle(vehicle)
+        if rotor_speed_max is not None:
+            if not (math.isfinite(rotor_speed_max) and rotor_speed_max > 0):
+                raise ConfigError(f"--rotor-speed-max {rotor_speed_max!r} must be a positive number of rpm",
+                                  field="--rotor-speed-max", value=rotor_speed_max)
+            veh = veh.replace(rotor_speed_max_rpm=float(rotor_speed_max))
+        levels = _effectiveness_levels(effectiveness)
+        sets = parse_healthy(healthy, veh.n_rotors)
+        results = []
+        many = len(sets) * len(levels) > 1
+        for label, base in sets:
+            for lev in levels:
+                w = [lev * v for v in base]
+                a = analyse_hover(veh, w, geometry=geometry, relaxed="if-needed" if many else "always")
+                results.append((label if len(levels) == 1 else f"{label}@{lev:g}", a))
+    except ConfigError as exc:
+        fail_invalid(exc)
+        return
+    lim = "none" if veh.rotor_speed_max_rpm is None else f"{veh.rotor_speed_max_rpm:g} rpm"
+    if as_json:
+        doc = {"vehicle": veh.name, "rotor_speed_max_rpm": veh.rotor_speed_max_rpm,
+               "sets": [dict(label=lab, **a.to_dict()) for lab, a in results]}
+        if many:
+            doc["counts"] = dict(collections.Counter(a.hover_class for _, a in results))
+        typer.echo(json.dumps(doc, indent=1))
+        return
+    typer.echo(f"vehicle {veh.name}, rotor speed limit {lim}, m g = {veh.weight_N:.4f} N")
+    if not many:
+        for line in _lines(*results[0]):
+            typer.echo(line)
+        return
+    cnt = collections.Counter(a.hover_class for _, a in results)
+    for lab, a in results:
+        h = a.best_relaxed
+        extra = ""
+        if a.hover_class == "relaxed":
+            extra = f"  tilt {h.tilt_deg:.1f} deg, spin {h.spin_dps:+.0f} deg/s"
+        elif a.hover_class == "level-spinning":
+            extra = f"  r = {math.degrees(a.spinning.yaw_rate_radps):+.0f} deg/s"
+        typer.echo(f"{lab}  {a.hover_class}{extra}")
+    typer.echo("counts: " + ", ".join(f"{c} {cnt.get(c, 0)}" for c in HOVER_CLASSES) + f" (of {len(results)})")

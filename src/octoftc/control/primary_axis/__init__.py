@@ -1,0 +1,289 @@
+"""Primary-axis (reduced-attitude) controller for flight with yaw given up (controller kind
+``primary-axis``; Mueller & D'Andrea, ICRA 2014 / IJRR 2016). Design: :mod:`.design`; docs/spinning.md.
+
+Controller contract (:mod:`octoftc.sim.contracts`): ``Config``, ``Params``, ``State``,
+``build(config, vehicle, dt, B)``, ``init_state(params)``, ``reset(params, state)`` and
+``step(params, state, t, dt, meas, ref, report, out)``.
+
+Per step:
+
+1. position loop (PID in NED):  a = a_d + K_p (p_d - p) + K_d (v_d - v) + K_i int (p_d - p),
+   horizontal part limited to g tan(tilt_cmd_max);
+2. desired primary axis (world, up):  n_des = f / |f| with the specific force f = a - g e_3;
+   in body axes nu = R n_des;
+3. reduced attitude LQR:  (L, M) = (L_bar, M_bar) - E K s,  s = (p - p_bar, q - q_bar,
+   nu_x - n_x, nu_y - n_y);
+4. thrust from n_z:  the thrust's component along n_des carries m |f|:  F_z = m |f| / nu_z
+   (nu_z < 0), limited by nu_z <= -cos(axis_error_max) ;
+5. out.wrench = (F_z, L, M, 0): **yaw is free**. The allocator must map (F_z, L, M) only, e.g. the
+   joint allocator in no-yaw / roll-only mode (weighted pseudo-inverse of the healthy columns),
+   whatever the rank mode of the report; ``out.priority`` = (1, 1, 1, 0).
+
+out.att_d = (phi_d, theta_d, psi) is the roll/pitch at which a level-hover vehicle at the present
+heading would point its body up along n_des (eq. 94-95 convention, for the log only); out.diag =
+(nu_x - n_x, nu_y - n_y, e_x, e_y, e_z) (axis error, position error [m]).
+
+The design is for one fault set (``Config.effectiveness``, or ``build_for(..., w)``): the
+equilibrium and the gain depend on it. The report is not read by the kernel.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..._numba import kernel
+from ...errors import ConfigError
+from ...plant.vehicle import Vehicle
+from .design import PrimaryAxisDesign, primary_axis_lqr
+
+KIND = "primary-axis"
+
+
+class Config(BaseModel):
+    """Parameters of the primary-axis controller (``[controller]`` table, kind ``primary-axis``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    effectiveness: list[float] | None = Field(None, description="fault set the design is for (w_i in [0, 1]); "
+                                              "None = take it from build_for")
+    q_rate: float = Field(1.0, gt=0, description="LQR weight on the p, q deviations [1/(rad/s)^2]")
+    q_axis: float = Field(400.0, gt=0, description="LQR weight on the axis error nu_x, nu_y [-]")
+    r_moment: float = Field(25.0, gt=0, description="LQR weight on the moment input [1/(N m)^2]")
+    schedule_points: int = Field(5, ge=2, le=32, description="LQR designs on the spin-up schedule, "
+                                 "sigma = r / r_bar in [0, 1]")
+    speed_min_fraction: float = Field(0.15, ge=0, lt=1,
+                                      description="equilibrium: every healthy rotor >= this x equal-share speed")
+    pos_kp: float = Field(4.0, ge=0, description="position P gain [1/s^2]")
+    pos_kd: float = Field(3.6, ge=0, description="position D gain [1/s]")
+    pos_ki: float = Field(0.5, ge=0, description="position I gain [1/s^3]")
+    int_max_m_s: float = Field(2.0, gt=0, description="clamp of each position integral [m s]")
+    tilt_cmd_max_deg: float = Field(30.0, gt=0, lt=80, description="largest tilt of n_des from vertical [deg]")
+    axis_error_max_deg: float = Field(60.0, gt=0, lt=85, description="nu_z <= -cos(this) in the thrust [deg]")
+
+
+class Params(NamedTuple):
+    mass: float  # kg
+    g: float  # m/s^2
+    K: np.ndarray  # (G, 2, 4) gains on the spin schedule (zero row when only one moment direction)
+    E: np.ndarray  # (G, 2, 2) (L, M) per input at each schedule point (zero column when only one)
+    s_bar: np.ndarray  # (G, 4) (p_bar, q_bar, n_x, n_y) on the schedule; row G-1 = the relaxed hover
+    LM_bar: np.ndarray  # (G, 2) trim moments [N m]
+    r_bar: float  # equilibrium yaw rate [rad/s]; schedule variable sigma = clip(r / r_bar, 0, 1)
+    kp: float
+    kd: float
+    ki: float
+    int_max: float
+    a_h_max: float  # m/s^2
+    nu_z_max: float  # -cos(axis_error_max)
+    w_design: np.ndarray  # (n,) the fault set of the design
+
+
+class State(NamedTuple):
+    xi: np.ndarray  # (3,) position integral [m s]
+    e: np.ndarray  # (4,) scratch: reduced-attitude error
+    nd: np.ndarray  # (3,) scratch: n_des (world)
+
+
+def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> Params:
+    """Params for fault set ``effectiveness`` (n,): the relaxed hover and LQR of :mod:`.design`."""
+    from ...plant.geometry import effectiveness_matrix
+    from .design import lqr_about, moment_directions, spin_schedule
+
+    w = np.asarray(effectiveness, dtype=float)
+    Bm = effectiveness_matrix(vehicle)
+    des = design(config, vehicle, w)
+    h = des.hover
+    G = config.schedule_points
+    sig = np.linspace(0.0, 1.0, G)
+    pts = spin_schedule(vehicle, w, h, sig)
+    K = np.zeros((G, 2, 4))
+    E = np.zeros((G, 2, 2))
+    sb = np.zeros((G, 4))
+    LM = np.zeros((G, 2))
+    Q = np.diag([config.q_rate, config.q_rate, config.q_axis, config.q_axis])
+    share = math.sqrt(vehicle.weight_N / (vehicle.thrust_coeff_N_per_rpm2 * max(float(w.sum()), 1e-9)))
+    Kprev, Eprev = des.K, des.E
+    for j in range(G - 1, -1, -1):  # from the equilibrium down to sigma = 0
+        pt = pts[j]
+        sb[j] = (pt.body_rate[0], pt.body_rate[1], pt.axis[0], pt.axis[1])
+        LM[j] = pt.wrench[1:3]
+        if j < G - 1:
+            # the inputs of this point: rotors whose quasi-trim speed leaves two-sided authority
+            active = pt.rotor_speed_rpm >= 0.5 * config.speed_min_fraction * share
+            Ej = moment_directions(Bm, w * active)
+            if Ej.shape[1] == 0:
+                Ej = des.E
+            try:
+                dj = lqr_about(vehicle, w, pt, Q, config.r_moment * np.eye(Ej.shape[1]), E=Ej)
+                Kprev, Eprev = dj.K, Ej
+            except ConfigError:
+                pass  # not stabilisable (a pair at rest): keep the next point's gain
+        m = Kprev.shape[0]
+        K[j, :m] = Kprev
+        E[j, :, :m] = Eprev
+    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), K, E, sb, LM, float(h.body_rate[2]),
+                  float(config.pos_kp), float(config.pos_kd), float(config.pos_ki), float(config.int_max_m_s),
+                  float(vehicle.gravity_mps2 * math.tan(math.radians(config.tilt_cmd_max_deg))),
+                  -math.cos(math.radians(config.axis_error_max_deg)), w.copy())
+
+
+def design(config: Config, vehicle: Vehicle, effectiveness) -> PrimaryAxisDesign:
+    w = np.asarray(effectiveness, dtype=float)
+    m = 2 if _n_inputs(vehicle, w) == 2 else 1
+    Q = np.diag([config.q_rate, config.q_rate, config.q_axis, config.q_axis])
+    return primary_axis_lqr(vehicle, w, Q=Q, R=config.r_moment * np.eye(m),
+                            speed_min_fraction=config.speed_min_fraction)
+
+
+def _n_inputs(vehicle: Vehicle, w) -> int:
+    from ...plant.geometry import effectiveness_matrix
+    from .design import moment_directions
+
+    return moment_directions(effectiveness_matrix(vehicle), w).shape[1]
+
+
+def build(config: Config, vehicle: Vehicle, dt: float, B) -> Params:
+    """Contract entry point: the design for ``config.effectiveness``."""
+    if config.effectiveness is None:
+        raise ConfigError("controller kind primary-axis needs the fault set it is designed for: set "
+                          "controller.effectiveness (or call build_for with the reported set)",
+                          field="controller.effectiveness", value=None)
+    if len(config.effectiveness) != vehicle.n_rotors:
+        raise ConfigError(f"controller.effectiveness has {len(config.effectiveness)} entries, the vehicle "
+                          f"{vehicle.n_rotors} rotors", field="controller.effectiveness", value=config.effectiveness)
+    return build_for(config, vehicle, dt, B, config.effectiveness)
+
+
+def init_state(params: Params) -> State:
+    return State(np.zeros(3), np.zeros(4), np.zeros(3))
+
+
+@kernel
+def reset(params, state):
+    for i in range(3):
+        state.xi[i] = 0.0
+
+
+@kernel
+def step(params, state, t, dt, meas, ref, report, out):
+    """One control step (module docstring). ``meas.x`` is the measured 12-state, ``ref`` the
+    guidance vector (p_d, v_d, a_d NED, psi_d, psi-dot_d); writes ``out`` (ControllerOutput)."""
+    x = meas.x
+    cph, sph = math.cos(x[0]), math.sin(x[0])
+    cth, sth = math.cos(x[1]), math.sin(x[1])
+    cps, sps = math.cos(x[2]), math.sin(x[2])
+    # R (body <- earth), eq. (5) with E1
+    r00 = cth * cps
+    r01 = cth * sps
+    r02 = -sth
+    r10 = sph * sth * cps - cph * sps
+    r11 = sph * sth * sps + cph * cps
+    r12 = sph * cth
+    r20 = cph * sth * cps + sph * sps
+    r21 = cph * sth * sps - sph * cps
+    r22 = cph * cth
+    Ub, Vb, Wb = x[3], x[4], x[5]
+    vn = r00 * Ub + r10 * Vb + r20 * Wb
+    ve = r01 * Ub + r11 * Vb + r21 * Wb
+    vd = r02 * Ub + r12 * Vb + r22 * Wb
+    ex = ref[0] - x[9]
+    ey = ref[1] - x[10]
+    ez = ref[2] - x[11]
+    xi = state.xi
+    ax = ref[6] + params.kp * ex + params.kd * (ref[3] - vn) + params.ki * xi[0]
+    ay = ref[7] + params.kp * ey + params.kd * (ref[4] - ve) + params.ki * xi[1]
+    az = ref[8] + params.kp * ez + params.kd * (ref[5] - vd) + params.ki * xi[2]
+    ah = math.sqrt(ax * ax + ay * ay)
+    if ah > params.a_h_max:
+        ax *= params.a_h_max / ah
+        ay *= params.a_h_max / ah
+    # specific force demand f = a - g e3 (NED); never point the axis below the horizon
+    fx = ax
+    fy = ay
+    fz = az - params.g
+    if fz > -0.2 * params.g:
+        fz = -0.2 * params.g
+    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+    nd = state.nd
+    nd[0] = fx / fn
+    nd[1] = fy / fn
+    nd[2] = fz / fn
+    # desired axis in body axes
+    nux = r00 * nd[0] + r01 * nd[1] + r02 * nd[2]
+    nuy = r10 * nd[0] + r11 * nd[1] + r12 * nd[2]
+    nuz = r20 * nd[0] + r21 * nd[1] + r22 * nd[2]
+    # spin schedule: sigma = r / r_bar in [0, 1], linear between the G designs
+    G = params.s_bar.shape[0]
+    sg = x[8] / params.r_bar if params.r_bar != 0.0 else 1.0
+    if sg < 0.0:
+        sg = 0.0
+    elif sg > 1.0:
+        sg = 1.0
+    fj = sg * (G - 1)
+    j0 = int(fj)
+    if j0 >= G - 1:
+        j0 = G - 2
+    c1 = fj - j0
+    c0 = 1.0 - c1
+    sb = params.s_bar
+    K = params.K
+    LMb = params.LM_bar
+    e = state.e
+    e[0] = x[6] - (c0 * sb[j0, 0] + c1 * sb[j0 + 1, 0])
+    e[1] = x[7] - (c0 * sb[j0, 1] + c1 * sb[j0 + 1, 1])
+    e[2] = nux - (c0 * sb[j0, 2] + c1 * sb[j0 + 1, 2])
+    e[3] = nuy - (c0 * sb[j0, 3] + c1 * sb[j0 + 1, 3])
+    E = params.E
+    Lm = c0 * LMb[j0, 0] + c1 * LMb[j0 + 1, 0]
+    Mm = c0 * LMb[j0, 1] + c1 * LMb[j0 + 1, 1]
+    for jj in range(2):
+        jg = j0 + jj
+        cj = c0 if jj == 0 else c1
+        v0 = 0.0
+        v1 = 0.0
+        for i in range(4):
+            v0 -= K[jg, 0, i] * e[i]
+            v1 -= K[jg, 1, i] * e[i]
+        Lm += cj * (E[jg, 0, 0] * v0 + E[jg, 0, 1] * v1)
+        Mm += cj * (E[jg, 1, 0] * v0 + E[jg, 1, 1] * v1)
+    nz_t = nuz if nuz < params.nu_z_max else params.nu_z_max
+    Fz = params.mass * fn / nz_t
+    out.wrench[0] = Fz
+    out.wrench[1] = Lm
+    out.wrench[2] = Mm
+    out.wrench[3] = 0.0
+    out.priority[0] = 1.0
+    out.priority[1] = 1.0
+    out.priority[2] = 1.0
+    out.priority[3] = 0.0
+    out.zeta[0] = 0.0
+    out.zeta[1] = 0.0
+    # log only: level-vehicle roll/pitch that points body up along n_des at heading psi (eq. 94-95)
+    ucx = cps * fx + sps * fy
+    ucy = -sps * fx + cps * fy
+    s_ = ucy / fn
+    if s_ > 1.0:
+        s_ = 1.0
+    elif s_ < -1.0:
+        s_ = -1.0
+    out.att_d[0] = math.asin(s_)
+    out.att_d[1] = math.atan2(-ucx, -fz)
+    out.att_d[2] = x[2]
+    out.diag[0] = e[2]
+    out.diag[1] = e[3]
+    out.diag[2] = ex
+    out.diag[3] = ey
+    out.diag[4] = ez
+    # integrators (forward Euler), clamped
+    for i in range(3):
+        ei = ex if i == 0 else (ey if i == 1 else ez)
+        v = xi[i] + dt * ei
+        if v > params.int_max:
+            v = params.int_max
+        elif v < -params.int_max:
+            v = -params.int_max
+        xi[i] = v

@@ -1,0 +1,269 @@
+"""Design of the primary-axis (reduced-attitude) controller: linearisation about a relaxed hover
+and its LQR (Mueller & D'Andrea, ICRA 2014, Sec. IV-V; IJRR 2016, Sec. 5).
+
+State s = (p, q, nu_x, nu_y) - (p_bar, q_bar, n_x, n_y), where nu = R n_des is the desired
+primary-axis direction (world) expressed in body axes and n the body-fixed primary axis of the
+equilibrium. Inputs: the moment deviations (L, M) - (L_bar, M_bar) [N m] along the directions the
+healthy rotors can make at constant thrust (one direction for an opposite pair, two otherwise).
+Yaw is not controlled: r stays at its equilibrium value r_bar in the model (its dynamics are the
+slow, damped yaw balance N = D_r,z r).
+
+    p-dot, q-dot : from the plant's rigid_body_derivative (gyroscopic J_r Omega_r, body
+                   omega x I omega and damping D_r), differentiated numerically
+    nu-dot       : -omega x nu (nu is fixed in the world), with nu_z = -sqrt(1 - nu_x^2 - nu_y^2)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ...errors import ConfigError, ShapeError
+from ...plant.dynamics import N_STATES, plant_params, rigid_body_derivative, rotor_forces
+from ...plant.equilibria import RelaxedHover, relaxed_hovers
+from ...plant.geometry import effectiveness_matrix
+from ...plant.vehicle import Vehicle
+
+
+class PrimaryAxisDesign(NamedTuple):
+    """Result of :func:`primary_axis_lqr` (unpacks as K, A, B, poles, ...).
+
+    K : (m, 4) gain, moment input [N m] = -K s
+    A : (4, 4) linearisation, s-dot = A s + B v
+    B : (4, m)
+    poles : (4,) closed-loop eigenvalues of A - B K [1/s]
+    S : (4, 4) Riccati solution
+    E : (2, m) moment directions (L, M) per unit input [N m / N m]
+    hover : the RelaxedHover linearised about
+    """
+
+    K: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    poles: np.ndarray
+    S: np.ndarray
+    E: np.ndarray
+    hover: RelaxedHover
+
+
+def moment_directions(B, w, tol: float = 1e-9) -> np.ndarray:
+    """Orthonormal (L, M) directions (2 x m) the healthy rotors make at constant thrust.
+
+    The moments of the rotor-command changes in the null space of the thrust row of the healthy
+    columns of B W (4 x n). m = 2 for a rank-3 set, 1 for a pair (D9's kept axis, in N m)."""
+    B = np.asarray(B, dtype=float)
+    w = np.asarray(w, dtype=float)
+    if B.ndim != 2 or B.shape[0] != 4 or w.shape != (B.shape[1],):
+        raise ShapeError(f"B must be (4, n) and w (n,), got {B.shape} and {w.shape}")
+    Bh = (B * w)[:, w > 0]
+    if Bh.shape[1] < 2:
+        return np.zeros((2, 0))
+    f = Bh[0] / np.linalg.norm(Bh[0])
+    N0 = np.linalg.svd(np.eye(Bh.shape[1]) - np.outer(f, f))[0][:, : Bh.shape[1] - 1]
+    Mm = Bh[1:3] @ N0
+    U, s, _ = np.linalg.svd(Mm)
+    m = int(np.sum(s > tol * max(s.max(), 1e-300)))
+    return U[:, :m]
+
+
+def primary_axis_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHover,
+                               geometry: str = "ring", E=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Linearisation (A, B, E) of the reduced attitude about ``hover`` (Mueller & D'Andrea 2014,
+    eq. 15-18 with the plant's J_r, drag and inertia terms).
+
+    Returns
+    -------
+    A : (4, 4) for s = (p, q, nu_x, nu_y) deviations [rad/s, rad/s, -, -]
+    B : (4, m), inputs = moment deviations along the columns of E [N m]
+    E : (2, m) (L, M) directions, from :func:`moment_directions` (or the ``E`` given)
+    """
+    w = np.asarray(effectiveness, dtype=float)
+    Bm = effectiveness_matrix(vehicle, geometry)
+    if w.shape != (Bm.shape[1],):
+        raise ShapeError(f"effectiveness must have shape ({Bm.shape[1]},), got {w.shape}")
+    P = plant_params(vehicle, geometry)
+    u = np.ascontiguousarray(hover.rotor_speed_rpm**2)
+    f5 = np.zeros(5)
+    rotor_forces(u, np.ascontiguousarray(w), P, f5)
+    x0 = hover.state()
+    wind = np.zeros(6)
+    out_p = np.zeros(N_STATES)
+    out_m = np.zeros(N_STATES)
+
+    def rates(x, f):
+        rigid_body_derivative(x, f, wind, P, out_p)
+        return out_p[6:8].copy()
+
+    Apq = np.zeros((2, 2))
+    for j, col in enumerate((6, 7)):
+        h = 1e-6
+        xp = x0.copy()
+        xp[col] += h
+        xm = x0.copy()
+        xm[col] -= h
+        Apq[:, j] = (rates(xp, f5) - rates(xm, f5)) / (2 * h)
+    Bpq = np.zeros((2, 2))
+    for j in range(2):
+        fp = f5.copy()
+        fp[1 + j] += 1e-3
+        fm = f5.copy()
+        fm[1 + j] -= 1e-3
+        Bpq[:, j] = (rates(x0, fp) - rates(x0, fm)) / 2e-3
+    del out_m
+    n = hover.axis
+    p, q, r = hover.body_rate
+    nx, ny, nz = n
+    # nu-dot = -omega x nu: nu_x-dot = r nu_y - q nu_z, nu_y-dot = p nu_z - r nu_x, nu_z(nu_x, nu_y)
+    dz_dx, dz_dy = -nx / nz, -ny / nz
+    A = np.zeros((4, 4))
+    A[0:2, 0:2] = Apq
+    A[2, 1] = -nz
+    A[2, 2] = -q * dz_dx
+    A[2, 3] = r - q * dz_dy
+    A[3, 0] = nz
+    A[3, 2] = p * dz_dx - r
+    A[3, 3] = p * dz_dy
+    E = moment_directions(Bm, w) if E is None else np.asarray(E, dtype=float)
+    B = np.zeros((4, E.shape[1]))
+    B[0:2] = Bpq @ E
+    return A, B, E
+
+
+def quasi_trim_moments(vehicle: Vehicle, effectiveness, hover: RelaxedHover, geometry: str = "ring") -> np.ndarray:
+    """(L, M) [N m] that hold p-dot = q-dot = 0 at the state and rotor speeds of ``hover`` with the
+    rotors' own (L, M) replaced: minus the plant's gyroscopic, inertial and damping torques."""
+    w = np.ascontiguousarray(effectiveness, dtype=float)
+    P = plant_params(vehicle, geometry)
+    f5 = np.zeros(5)
+    rotor_forces(np.ascontiguousarray(hover.rotor_speed_rpm**2), w, P, f5)
+    f5[1] = 0.0
+    f5[2] = 0.0
+    out = np.zeros(N_STATES)
+    rigid_body_derivative(hover.state(), f5, np.zeros(6), P, out)
+    return -np.array([P.Ixx * out[6], P.Iyy * out[7]])
+
+
+def spin_schedule(vehicle: Vehicle, effectiveness, hover: RelaxedHover, sigmas, geometry: str = "ring"):
+    """Quasi-steady operating points for the spin-up: at fraction sigma of the equilibrium rate,
+    rates sigma omega_bar, axis between body up and n (normalised), rotor speeds between the level
+    yaw-free trim and the hover's, and the (L, M) of :func:`quasi_trim_moments`.
+
+    Returns a list of RelaxedHover-like records (not equilibria for sigma < 1; used only to
+    linearise and to trim the controller while the spin builds up)."""
+    from dataclasses import replace
+
+    from ...plant.geometry import hover_trim
+
+    w = np.asarray(effectiveness, dtype=float)
+    Bm = effectiveness_matrix(vehicle, geometry)
+    ok, u0, _ = hover_trim(Bm, vehicle.weight_N, w, (0, 1, 2), vehicle.rotor_speed_sq_max)
+    s0 = np.sqrt(np.maximum(u0, 0.0)) if ok else hover.rotor_speed_rpm
+    up = np.array([0.0, 0.0, -1.0])
+    pts = []
+    for sg in sigmas:
+        n = (1 - sg) * up + sg * hover.axis
+        n = n / np.linalg.norm(n)
+        speeds = (1 - sg) * s0 + sg * hover.rotor_speed_rpm
+        h = replace(hover, axis=n, body_rate=sg * hover.body_rate, rotor_speed_rpm=speeds,
+                    tilt_rad=float(np.arccos(-n[2])), spin_radps=sg * hover.spin_radps,
+                    body_velocity=np.zeros(3))
+        L, M = quasi_trim_moments(vehicle, w, h, geometry) if sg < 1 else hover.wrench[1:3]
+        wr = hover.wrench.copy()
+        wr[1], wr[2] = L, M
+        pts.append(replace(h, wrench=wr))
+    return pts
+
+
+def controllability_rank(A, B, tol: float = 1e-9) -> int:
+    """Rank of [B, AB, A^2 B, A^3 B] (columns normalised)."""
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n = A.shape[0]
+    if B.shape[1] == 0:
+        return 0
+    blocks = [B]
+    for _ in range(n - 1):
+        blocks.append(A @ blocks[-1])
+    C = np.hstack(blocks)
+    C = C / np.maximum(np.linalg.norm(C, axis=0), 1e-300)
+    s = np.linalg.svd(C, compute_uv=False)
+    return int(np.sum(s > tol * s.max()))
+
+
+def primary_axis_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: RelaxedHover | None = None,
+                     geometry: str = "ring", speed_min_fraction: float = 0.25,
+                     u_max: float | None = None) -> PrimaryAxisDesign:
+    """LQR on the reduced attitude (p, q, nu_x, nu_y) about a relaxed hover (Mueller & D'Andrea,
+    ICRA 2014, Sec. V-A: infinite-horizon LQR on the linearisation eq. 17-18).
+
+    Minimises  int s^T Q s + v^T R v dt  for  s-dot = A s + B v;  K = R^-1 B^T S with S from the
+    continuous algebraic Riccati equation A^T S + S A - S B R^-1 B^T S + Q = 0.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    effectiveness : (n,) array_like, the fault set flown (w_i in [0, 1])
+    Q : (4, 4) array_like, optional. State weight; default diag(1, 1, 400, 400)
+        (1 rad/s of rate error weighs like 0.05 of axis error).
+    R : (m, m) array_like, optional. Input weight [1/(N m)^2]; default 25 I (0.2 N m).
+    hover : RelaxedHover, optional. The equilibrium; default: the least-tilt relaxed hover whose
+        healthy rotors all run at >= ``speed_min_fraction`` of the equal-share hover speed (so that
+        every rotor can both speed up and slow down), or if none, the least-tilt one.
+    u_max : float, optional. Omega_max^2 [rpm^2] for the equilibrium search.
+
+    Returns
+    -------
+    PrimaryAxisDesign (K, A, B, poles, S, E, hover).
+
+    Raises
+    ------
+    ConfigError if no relaxed hover exists, or if (A, B) is not stabilisable.
+    """
+    from scipy.linalg import solve_continuous_are
+
+    w = np.asarray(effectiveness, dtype=float)
+    if hover is None:
+        hover = select_hover(vehicle, w, geometry, speed_min_fraction, u_max)
+    return lqr_about(vehicle, w, hover, Q, R, geometry)
+
+
+def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry: str = "ring",
+              E=None) -> PrimaryAxisDesign:
+    """The LQR of :func:`primary_axis_lqr` about a given operating point ``hover`` (inputs along
+    ``E`` (2, m) if given, else all the moment directions of the healthy rotors)."""
+    from scipy.linalg import solve_continuous_are
+
+    w = np.asarray(w, dtype=float)
+    A, B, E = primary_axis_linearisation(vehicle, w, hover, geometry, E)
+    m = B.shape[1]
+    if m == 0:
+        raise ConfigError("the healthy rotors make no moment at constant thrust: the primary axis cannot be "
+                          "controlled", field="effectiveness", value=w.tolist())
+    Q = np.diag([1.0, 1.0, 400.0, 400.0]) if Q is None else np.asarray(Q, dtype=float)
+    R = 25.0 * np.eye(m) if R is None else np.atleast_2d(np.asarray(R, dtype=float))
+    if Q.shape != (4, 4):
+        raise ShapeError(f"Q must be (4, 4), got {Q.shape}")
+    if R.shape != (m, m):
+        raise ShapeError(f"R must be ({m}, {m}) for this fault set, got {R.shape}")
+    try:
+        S = solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ConfigError(f"no stabilising LQR for this fault set ({exc}); controllability rank "
+                          f"{controllability_rank(A, B)} of 4", field="effectiveness", value=w.tolist()) from None
+    K = np.linalg.solve(R, B.T @ S)
+    poles = np.linalg.eigvals(A - B @ K)
+    return PrimaryAxisDesign(K, A, B, poles, S, E, hover)
+
+
+def select_hover(vehicle: Vehicle, w, geometry: str = "ring", speed_min_fraction: float = 0.25,
+                 u_max: float | None = None) -> RelaxedHover:
+    """The operating point of the controller: the least-tilt relaxed hover with every healthy rotor
+    at >= ``speed_min_fraction`` x the equal-share speed; the least-tilt one if none has that margin."""
+    for frac in (speed_min_fraction, 0.0):
+        hov = relaxed_hovers(vehicle, w, u_max, geometry, speed_min_fraction=frac)
+        if hov:
+            return hov[0]
+    raise ConfigError(f"no relaxed hover exists for effectiveness {np.asarray(w).tolist()} (octoftc trim)",
+                      field="effectiveness", value=np.asarray(w).tolist())

@@ -1,0 +1,190 @@
+"""A small closed-loop harness for the primary-axis controller (until the stage-based loop of
+issue 7 takes it): plant RK4 (:func:`octoftc.plant.dynamics.rk4_step`), the controller's
+``step``, and an allocation of (F_z, L, M) by the pseudo-inverse of the healthy columns
+W B^T (B W^2 B^T)^+ (rows F_z, L, M; yaw free) clipped to [0, Omega_max^2]. As in the project's
+joint allocator (``redistribute = true``), when a healthy rotor's command falls below zero it
+is set to zero and the demand is re-allocated over the others (one step of the cascaded
+generalised inverse; rows scaled to thrust and angular acceleration, F_z, L/Ixx, M/Iyy).
+
+Not the project's loop: no Dryden wind (a constant body-axis wind may be given), Gaussian state
+noise from a seeded ``numpy.random.Generator``, no FDI (the design's fault set is the truth).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..._numba import kernel
+from ...control.allocation import weighted_pinv
+from ...plant.dynamics import N_STATES, plant_params, rk4_step, rk4_work
+from ...plant.geometry import effectiveness_matrix
+from ...plant.vehicle import Vehicle
+from ...scenarios.trajectory import TrajParams, reference
+from ...sim.contracts import REF_SIZE, Measured, new_controller_output, new_report
+from . import Config, build_for, init_state, step
+
+
+class HarnessResult(NamedTuple):
+    t: np.ndarray  # (N,) s, logged samples
+    x: np.ndarray  # (N, 12) true state
+    ref: np.ndarray  # (N, 3) p_d NED [m]
+    u: np.ndarray  # (N, n) rotor commands [rpm^2]
+    tilt_deg: np.ndarray  # (N,) body tilt acos(cos phi cos theta)
+    pos_err_m: np.ndarray  # (N,) |p - p_d|
+    failed_at_s: float  # NaN if the run completed
+    clip_fraction: float  # fraction of rotor-steps at a bound (healthy rotors)
+
+    def rms(self, after_s: float = 0.0) -> tuple[float, float]:
+        """(position RMS [m], tilt RMS [deg]) over t >= after_s."""
+        k = self.t >= after_s
+        return float(np.sqrt(np.mean(self.pos_err_m[k] ** 2))), float(np.sqrt(np.mean(self.tilt_deg[k] ** 2)))
+
+
+@kernel
+def _run(params, state, meas, report, out, A_alloc, A_minus, w, healthy, u_max, P, dt, n_steps, traj, track, hold,
+         noise, wind, x, work, x_next, u, ref, ref9, decim, log_t, log_x, log_ref, log_u, tilt_stop):
+    n = u.shape[0]
+    n_clip = 0
+    j = 0
+    for k in range(n_steps):
+        t = k * dt
+        if track:
+            reference(t, traj, ref9)
+            for i in range(9):
+                ref[i] = ref9[i]
+        else:
+            for i in range(3):
+                ref[i] = hold[i]
+                ref[3 + i] = 0.0
+                ref[6 + i] = 0.0
+        for i in range(N_STATES):
+            meas.x[i] = x[i] + noise[k % noise.shape[0], i]
+        step(params, state, t, dt, meas, ref, report, out)
+        worst = -1
+        vmin = 0.0
+        for i in range(n):
+            v = 0.0
+            for c in range(3):
+                v += A_alloc[i, c] * out.wrench[c]
+            u[i] = v
+            if healthy[i] and v < vmin:
+                vmin = v
+                worst = i
+        if worst >= 0:
+            n_clip += 1
+        for i in range(n):
+            v = u[i]
+            if worst >= 0:
+                v = 0.0
+                for c in range(3):
+                    v += A_minus[worst, i, c] * out.wrench[c]
+            if not healthy[i]:
+                v = 0.0
+            elif v < 0.0:
+                v = 0.0
+                n_clip += 1
+            elif v > u_max:
+                v = u_max
+                n_clip += 1
+            u[i] = v
+            meas.u_last[i] = v
+        if k % decim == 0:
+            log_t[j] = t
+            for i in range(N_STATES):
+                log_x[j, i] = x[i]
+            for i in range(3):
+                log_ref[j, i] = ref[i]
+            for i in range(n):
+                log_u[j, i] = u[i]
+            j += 1
+        rk4_step(x, u, w, wind, P, dt, work, x_next)
+        bad = False
+        for i in range(N_STATES):
+            if not math.isfinite(x_next[i]):
+                bad = True
+            x[i] = x_next[i]
+        c = math.cos(x[0]) * math.cos(x[1])
+        if bad or c < math.cos(tilt_stop):
+            return k + 1, j, n_clip
+    return n_steps, j, n_clip
+
+
+def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, duration_s: float = 20.0,
+             dt: float = 1e-3, track: bool = False, start: str = "equilibrium", hold=(0.0, 0.0, -10.0),
+             noise_var: float = 3e-7, seed: int = 1, wind_body=(0.0, 0.0, 0.0), u_max: float | None = None,
+             decimate: int = 10, tilt_stop_deg: float = 80.0, params=None) -> HarnessResult:
+    """Fly the primary-axis controller on ``vehicle`` with rotors ``effectiveness`` (n,).
+
+    start : "equilibrium" (spinning at the designed relaxed hover at ``hold`` / the trajectory's
+        start) or "rest" (level, no rotation: the spin-up is flown too)
+    track : fly the paper's manoeuvre (climb to 10 m in 10 s and the rose of eq. 103) instead of a
+        hover hold at ``hold`` (NED [m])
+    noise_var : variance of the Gaussian noise on every measured state (D4: 3e-7)
+    """
+    cfg = Config() if config is None else config
+    w = np.ascontiguousarray(effectiveness, dtype=float)
+    B = effectiveness_matrix(vehicle)
+    if params is None:
+        params = build_for(cfg, vehicle, dt, B, w)
+    state = init_state(params)
+    n = vehicle.n_rotors
+    meas = Measured(np.zeros(12), np.full(n, np.nan), np.zeros(n))
+    report = new_report(n)
+    report.w[:] = w
+    out = new_controller_output()
+    A_alloc = np.ascontiguousarray(weighted_pinv(B[:3], w))
+    D = np.diag([1.0, 1.0 / vehicle.inertia_kgm2[0], 1.0 / vehicle.inertia_kgm2[1]])
+    A_minus = np.zeros((n, n, 3))
+    for i in range(n):
+        wi = w.copy()
+        wi[i] = 0.0
+        A_minus[i] = weighted_pinv(D @ B[:3], wi) @ D
+    P = plant_params(vehicle)
+    umax = vehicle.rotor_speed_sq_max if u_max is None else float(u_max)
+    n_steps = int(round(duration_s / dt))
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(0.0, math.sqrt(noise_var), size=(min(n_steps, 200_000), N_STATES)) if noise_var > 0 \
+        else np.zeros((1, N_STATES))
+    traj = TrajParams(0.1, -10.0, 10.0, 2.0, 1.0)
+    x = np.zeros(N_STATES)
+    if start == "equilibrium":
+        from ...plant.equilibria import equilibrium_state
+
+        h = _hover_of(params, vehicle, w, cfg)
+        x = equilibrium_state(h.axis, h.body_rate, h.body_velocity)
+        if not track:
+            x[9:12] = hold
+    elif start != "rest":
+        raise ValueError(f"start must be 'equilibrium' or 'rest', got {start!r}")
+    nlog = n_steps // decimate + 1
+    log_t = np.zeros(nlog)
+    log_x = np.zeros((nlog, N_STATES))
+    log_ref = np.zeros((nlog, 3))
+    log_u = np.zeros((nlog, n))
+    ref = np.zeros(REF_SIZE)
+    steps, j, n_clip = _run(params, state, meas, report, out, A_alloc, A_minus, w, w > 0, umax, P, dt, n_steps, traj, track,
+                            np.asarray(hold, dtype=float), noise, np.array([*wind_body, 0.0, 0.0, 0.0]), x,
+                            rk4_work(), np.zeros(N_STATES), np.zeros(n), ref, np.zeros(9), decimate, log_t, log_x,
+                            log_ref, log_u, math.radians(tilt_stop_deg))
+    log_t, log_x, log_ref, log_u = log_t[:j], log_x[:j], log_ref[:j], log_u[:j]
+    tilt = np.degrees(np.arccos(np.clip(np.cos(log_x[:, 0]) * np.cos(log_x[:, 1]), -1, 1)))
+    perr = np.linalg.norm(log_x[:, 9:12] - log_ref, axis=1)
+    failed = math.nan if steps == n_steps else steps * dt
+    return HarnessResult(log_t, log_x, log_ref, log_u, tilt, perr, failed,
+                         n_clip / max(1, steps * int(np.sum(w > 0))))
+
+
+_HOVERS: dict = {}
+
+
+def _hover_of(params, vehicle, w, cfg):
+    """The relaxed hover the params were designed about (recomputed; cached per design)."""
+    key = (vehicle, tuple(w), params.s_bar[-1].tobytes())
+    if key not in _HOVERS:
+        from .design import select_hover
+
+        _HOVERS[key] = select_hover(vehicle, w, speed_min_fraction=cfg.speed_min_fraction)
+    return _HOVERS[key]
