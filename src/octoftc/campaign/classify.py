@@ -48,6 +48,9 @@ from ..plant.geometry import effectiveness_matrix, hover_trim
 from ..plant.vehicle import Vehicle, load_vehicle
 
 PREDICTIONS = ("hover", "spin-only", "no-hover")
+#: Multi-starts of the relaxed search in the classification (16 give the same least tilt as 64 on
+#: all 64 storm8 sets that need a relaxed hover; docs/spinning.md).
+CLASSIFY_STARTS = 16
 __all__ = ["Classification", "classify", "classify_cached", "classify_scenario", "classify_mask",
            "PREDICTIONS", "HOVER_CLASSES"]
 
@@ -76,7 +79,7 @@ def _hover_class(vehicle: Vehicle | None, geometry: str, w, u_max: float, f4: bo
         if f4:
             return "level", 0.0, 0.0
         return ("level-spinning", 0.0, math.nan) if f3 else ("none", math.nan, math.nan)
-    a = analyse_hover(vehicle, w, u_max, geometry, relaxed="if-needed")
+    a = analyse_hover(vehicle, w, u_max, geometry, relaxed="if-needed", n_starts=CLASSIFY_STARTS)
     if a.level is not None:
         return "level", 0.0, 0.0
     if a.spinning is not None:

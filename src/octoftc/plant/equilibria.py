@@ -417,8 +417,8 @@ def _start_points(k: int, rng: np.random.Generator, n_starts: int):
 
 
 def relaxed_hovers(vehicle: Vehicle, effectiveness=None, u_max: float | None = None, geometry: str = "ring",
-                   n_starts: int = 64, seed: int = 0, speed_min_fraction: float = 0.0,
-                   tilt_max_deg: float = TILT_MAX_DEG, first_only: bool = False) -> tuple[RelaxedHover, ...]:
+                   n_starts: int = 32, seed: int = 0, speed_min_fraction: float = 0.0,
+                   tilt_max_deg: float = TILT_MAX_DEG, first_only: bool = False, maxiter: int = 60) -> tuple[RelaxedHover, ...]:
     """(c) Relaxed hovers (Mueller & D'Andrea, IJRR 2016, Sec. 3), least tilt first.
 
     Solves   min alpha   s.t.  rate derivatives = 0, vertical specific force = 0 (module docstring),
@@ -470,7 +470,7 @@ def relaxed_hovers(vehicle: Vehicle, effectiveness=None, u_max: float | None = N
         z0[:k] = np.minimum(z0[:k], smax)
         try:
             sol = minimize(lambda z: z[k], z0, jac=lambda z: np.eye(k + 3)[k], method="SLSQP",
-                           bounds=bounds, constraints=[cons], options={"maxiter": 200, "ftol": 1e-12})
+                           bounds=bounds, constraints=[cons], options={"maxiter": maxiter, "ftol": 1e-12})
         except (ValueError, FloatingPointError):
             continue
         z = sol.x
@@ -541,7 +541,7 @@ def _make_relaxed(vehicle: Vehicle, w, geometry, pb: _Problem, z) -> RelaxedHove
 # everything at once
 # ----------------------------------------------------------------------------------------
 def analyse_hover(vehicle: Vehicle, effectiveness=None, u_max: float | None = None, geometry: str = "ring",
-                  relaxed: str = "always", n_starts: int = 64, seed: int = 0) -> HoverAnalysis:
+                  relaxed: str = "always", n_starts: int = 32, seed: int = 0) -> HoverAnalysis:
     """Classify one effectiveness vector: (a) level, (b) level-spinning, (c) relaxed, or none.
 
     relaxed : {"always", "if-needed", "never"}

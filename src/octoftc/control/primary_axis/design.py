@@ -193,7 +193,7 @@ def controllability_rank(A, B, tol: float = 1e-9) -> int:
 
 
 def primary_axis_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: RelaxedHover | None = None,
-                     geometry: str = "ring", speed_min_fraction: float = 0.25,
+                     geometry: str = "ring", speed_min_fraction: float = 0.15,
                      u_max: float | None = None) -> PrimaryAxisDesign:
     """LQR on the reduced attitude (p, q, nu_x, nu_y) about a relaxed hover (Mueller & D'Andrea,
     ICRA 2014, Sec. V-A: infinite-horizon LQR on the linearisation eq. 17-18).
@@ -257,7 +257,7 @@ def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry
     return PrimaryAxisDesign(K, A, B, poles, S, E, hover)
 
 
-def select_hover(vehicle: Vehicle, w, geometry: str = "ring", speed_min_fraction: float = 0.25,
+def select_hover(vehicle: Vehicle, w, geometry: str = "ring", speed_min_fraction: float = 0.15,
                  u_max: float | None = None) -> RelaxedHover:
     """The operating point of the controller: the least-tilt relaxed hover with every healthy rotor
     at >= ``speed_min_fraction`` x the equal-share speed; the least-tilt one if none has that margin."""

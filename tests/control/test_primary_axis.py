@@ -1,0 +1,131 @@
+"""Primary-axis (reduced-attitude) controller: linearisation, LQR, contract, short closed loops."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from octoftc.control.primary_axis import Config, build, build_for, init_state, reset, step
+from octoftc.control.primary_axis.design import (controllability_rank, moment_directions,
+                                                 primary_axis_linearisation, primary_axis_lqr)
+from octoftc.control.primary_axis.harness import simulate
+from octoftc.errors import ConfigError
+from octoftc.plant.equilibria import analyse_hover
+from octoftc.plant.geometry import effectiveness_matrix
+from octoftc.plant.vehicle import load_vehicle
+from octoftc.sim.contracts import REF_SIZE, Measured, new_controller_output, new_report
+
+CASE4 = np.array([0, 0, 0, 1, 0, 0, 1, 1.0])
+CASE5 = np.array([1, 0, 0, 0, 1, 0, 0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def storm8():
+    return load_vehicle("storm8")
+
+
+@pytest.mark.parametrize("vehicle,w", [("storm8", CASE4), ("storm8", CASE5), ("quad-x", np.array([1, 1, 1, 0.0])),
+                                       ("quad-x", np.array([1, 0, 1, 0.0]))])
+def test_linearisation_controllable_and_lqr_hurwitz(vehicle, w):
+    veh = load_vehicle(vehicle)
+    assert analyse_hover(veh, w, relaxed="never").hover_class == "level-spinning"
+    d = primary_axis_lqr(veh, w)
+    assert controllability_rank(d.A, d.B) == 4
+    assert np.all(d.poles.real < -1.0)
+    assert np.allclose(np.sort_complex(d.poles), np.sort_complex(np.linalg.eigvals(d.A - d.B @ d.K)))
+    # Riccati residual
+    R = 25.0 * np.eye(d.B.shape[1])
+    Q = np.diag([1.0, 1, 400, 400])
+    res = d.A.T @ d.S + d.S @ d.A - d.S @ d.B @ np.linalg.solve(R, d.B.T) @ d.S + Q
+    assert np.max(np.abs(res)) < 1e-6 * np.max(np.abs(d.S))
+    # the open loop of the spinning vehicle is not asymptotically stable in the axis: the
+    # axis error integrates the rates (no restoring moment without control)
+    assert np.max(np.linalg.eigvals(d.A).real) > -1.0
+
+
+def test_pair_has_one_moment_direction_and_it_is_the_pair_axis(storm8):
+    E = moment_directions(effectiveness_matrix(storm8), CASE5)
+    assert E.shape == (2, 1)
+    B = effectiveness_matrix(storm8)
+    d = B[1:3, 0] - B[1:3, 4]  # rotor 1 up, rotor 5 down
+    assert abs(abs(E[:, 0] @ d) / np.linalg.norm(d) - 1) < 1e-12
+    assert moment_directions(B, CASE4).shape == (2, 2)
+
+
+def test_linearisation_matches_the_plant(storm8):
+    """A's rate rows against a finite difference of the public state_derivative."""
+    from octoftc.plant.dynamics import state_derivative
+
+    d = primary_axis_lqr(storm8, CASE4)
+    h = d.hover
+    x = h.state()
+    u = h.rotor_speed_rpm**2
+    for j, col in enumerate((6, 7)):
+        xp, xm = x.copy(), x.copy()
+        xp[col] += 1e-5
+        xm[col] -= 1e-5
+        num = (state_derivative(xp, u, storm8, effectiveness=CASE4)[6:8]
+               - state_derivative(xm, u, storm8, effectiveness=CASE4)[6:8]) / 2e-5
+        assert np.allclose(d.A[0:2, j], num, rtol=1e-5, atol=1e-6)
+
+
+def test_config_and_build_errors(storm8):
+    with pytest.raises(ValidationError):
+        Config(q_axis=1.0, unknown=2)
+    with pytest.raises(ConfigError, match="controller.effectiveness"):
+        build(Config(), storm8, 1e-3, effectiveness_matrix(storm8))
+    with pytest.raises(ConfigError):
+        build(Config(effectiveness=[1.0, 0.0]), storm8, 1e-3, effectiveness_matrix(storm8))
+    with pytest.raises(ConfigError, match="no relaxed hover"):
+        build_for(Config(), storm8.replace(rotor_speed_max_rpm=5000.0), 1e-3, effectiveness_matrix(storm8), CASE5)
+
+
+def test_step_at_the_equilibrium_demands_the_trim_wrench(storm8):
+    cfg = Config(effectiveness=CASE4.tolist())
+    P = build(cfg, storm8, 1e-3, effectiveness_matrix(storm8))
+    st = init_state(P)
+    d = primary_axis_lqr(storm8, CASE4)
+    h = d.hover
+    meas = Measured(h.state(), np.full(8, np.nan), np.zeros(8))
+    meas.x[9:12] = (0.0, 0.0, -10.0)
+    meas.x[3:6] = 0.0  # the orbit's mm/s velocity aside, so the position loop sees no error
+    ref = np.zeros(REF_SIZE)
+    ref[2] = -10.0
+    out = new_controller_output()
+    step(P, st, 0.0, 1e-3, meas, ref, new_report(8), out)
+    assert out.wrench[0] == pytest.approx(-storm8.weight_N / math.cos(h.tilt_rad), rel=1e-9)
+    assert np.allclose(out.wrench[1:3], h.wrench[1:3], atol=1e-9)
+    assert out.wrench[3] == 0.0 and tuple(out.priority) == (1.0, 1.0, 1.0, 0.0)
+    assert np.allclose(out.diag, 0.0, atol=1e-12)
+    # the allocator's pseudo-inverse of (F_z, L, M) gives back the equilibrium's rotor speeds
+    from octoftc.control.allocation import weighted_pinv
+
+    u = weighted_pinv(effectiveness_matrix(storm8)[:3], CASE4) @ out.wrench[:3]
+    assert np.allclose(np.sqrt(np.maximum(u, 0)), h.rotor_speed_rpm, rtol=1e-6, atol=1e-3)
+    st.xi[:] = 1.0
+    reset(P, st)
+    assert np.all(st.xi == 0)
+
+
+@pytest.mark.parametrize("jr", [1e-4, 2e-4])
+def test_case4_case5_hover_at_large_rotor_inertia(storm8, jr):
+    veh = storm8.replace(rotor_inertia_kgm2=jr)
+    for w in (CASE4, CASE5):
+        r = simulate(veh, w, duration_s=6.0, start="rest", hold=(0.0, 0.0, 0.0), decimate=20)
+        assert math.isnan(r.failed_at_s)
+        pos, tilt = r.rms(3.0)
+        assert pos < 0.15 and tilt < 5.0
+        assert np.all(np.isfinite(r.x)) and np.max(r.tilt_deg) < 30
+
+
+def test_quadx_one_rotor_lost_spins_up_and_holds(storm8):
+    quad = load_vehicle("quad-x")
+    r = simulate(quad, np.array([1, 1, 1, 0.0]), duration_s=6.0, start="rest", hold=(0.0, 0.0, 0.0), decimate=20)
+    assert math.isnan(r.failed_at_s)
+    pos, tilt = r.rms(4.0)
+    assert pos < 0.15 and tilt < 5.0
+    # it really spins: the yaw rate reaches the equilibrium's
+    assert abs(math.degrees(r.x[-1, 8])) > 900
