@@ -6,8 +6,10 @@ joint allocator (``redistribute = true``), when a healthy rotor's command falls 
 is set to zero and the demand is re-allocated over the others (one step of the cascaded
 generalised inverse; rows scaled to thrust and angular acceleration, F_z, L/Ixx, M/Iyy).
 
-Not the project's loop: no Dryden wind (a constant body-axis wind may be given), Gaussian state
-noise from a seeded ``numpy.random.Generator``, no FDI (the design's fault set is the truth).
+Not the project's loop: Dryden gusts (earth axes, sampled beforehand by
+:func:`octoftc.environment.dryden.simulate_dryden` and rotated into body axes each step, as the
+loop does), Gaussian state noise, both from seeded ``numpy.random.Generator`` s; no FDI (the
+design's fault set is the truth), no motor lag.
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ class HarnessResult(NamedTuple):
 
 @kernel
 def _run(params, state, meas, report, out, A_alloc, A_minus, w, healthy, u_max, P, dt, n_steps, traj, track, hold,
-         noise, wind, x, work, x_next, u, ref, ref9, decim, log_t, log_x, log_ref, log_u, tilt_stop):
+         noise, gust, wind, x, work, x_next, u, ref, ref9, decim, log_t, log_x, log_ref, log_u, tilt_stop):
     n = u.shape[0]
     n_clip = 0
     j = 0
@@ -62,6 +64,20 @@ def _run(params, state, meas, report, out, A_alloc, A_minus, w, healthy, u_max, 
                 ref[6 + i] = 0.0
         for i in range(N_STATES):
             meas.x[i] = x[i] + noise[k % noise.shape[0], i]
+        # air: gusts (earth axes) into body axes, wind_b = R g
+        kg = k % gust.shape[0]
+        cph, sph = math.cos(x[0]), math.sin(x[0])
+        cth, sth = math.cos(x[1]), math.sin(x[1])
+        cps, sps = math.cos(x[2]), math.sin(x[2])
+        for blk in range(2):
+            g0 = gust[kg, 3 * blk]
+            g1 = gust[kg, 3 * blk + 1]
+            g2 = gust[kg, 3 * blk + 2]
+            wind[3 * blk] = cth * cps * g0 + cth * sps * g1 - sth * g2
+            wind[3 * blk + 1] = ((sph * sth * cps - cph * sps) * g0 + (sph * sth * sps + cph * cps) * g1
+                                 + sph * cth * g2)
+            wind[3 * blk + 2] = ((cph * sth * cps + sph * sps) * g0 + (cph * sth * sps - sph * cps) * g1
+                                 + cph * cth * g2)
         step(params, state, t, dt, meas, ref, report, out)
         worst = -1
         vmin = 0.0
@@ -114,7 +130,7 @@ def _run(params, state, meas, report, out, A_alloc, A_minus, w, healthy, u_max, 
 
 def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, duration_s: float = 20.0,
              dt: float = 1e-3, track: bool = False, start: str = "equilibrium", hold=(0.0, 0.0, -10.0),
-             noise_var: float = 3e-7, seed: int = 1, wind_body=(0.0, 0.0, 0.0), u_max: float | None = None,
+             noise_var: float = 3e-7, seed: int = 1, wind: str | None = "paper-indoor", u_max: float | None = None,
              decimate: int = 10, tilt_stop_deg: float = 80.0, params=None) -> HarnessResult:
     """Fly the primary-axis controller on ``vehicle`` with rotors ``effectiveness`` (n,).
 
@@ -123,6 +139,8 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     track : fly the paper's manoeuvre (climb to 10 m in 10 s and the rose of eq. 103) instead of a
         hover hold at ``hold`` (NED [m])
     noise_var : variance of the Gaussian noise on every measured state (D4: 3e-7)
+    wind : Dryden preset name (``octoftc wind --preset``) or None for still air
+    seed : noise and wind generators are ``SeedSequence(seed).spawn(2)``
     """
     cfg = Config() if config is None else config
     w = np.ascontiguousarray(effectiveness, dtype=float)
@@ -145,7 +163,14 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     P = plant_params(vehicle)
     umax = vehicle.rotor_speed_sq_max if u_max is None else float(u_max)
     n_steps = int(round(duration_s / dt))
-    rng = np.random.default_rng(seed)
+    ss_noise, ss_wind = np.random.SeedSequence(seed).spawn(2)
+    rng = np.random.default_rng(ss_noise)
+    if wind is None or wind == "none":
+        gust = np.zeros((1, 6))
+    else:
+        from ...environment.dryden import dryden_preset, simulate_dryden
+
+        gust = simulate_dryden(dryden_preset(wind), duration_s, dt, np.random.default_rng(ss_wind))[1]
     noise = rng.normal(0.0, math.sqrt(noise_var), size=(min(n_steps, 200_000), N_STATES)) if noise_var > 0 \
         else np.zeros((1, N_STATES))
     traj = TrajParams(0.1, -10.0, 10.0, 2.0, 1.0)
@@ -166,7 +191,7 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     log_u = np.zeros((nlog, n))
     ref = np.zeros(REF_SIZE)
     steps, j, n_clip = _run(params, state, meas, report, out, A_alloc, A_minus, w, w > 0, umax, P, dt, n_steps, traj, track,
-                            np.asarray(hold, dtype=float), noise, np.array([*wind_body, 0.0, 0.0, 0.0]), x,
+                            np.asarray(hold, dtype=float), noise, np.ascontiguousarray(gust), np.zeros(6), x,
                             rk4_work(), np.zeros(N_STATES), np.zeros(n), ref, np.zeros(9), decimate, log_t, log_x,
                             log_ref, log_u, math.radians(tilt_stop_deg))
     log_t, log_x, log_ref, log_u = log_t[:j], log_x[:j], log_ref[:j], log_u[:j]
@@ -188,3 +213,42 @@ def _hover_of(params, vehicle, w, cfg):
 
         _HOVERS[key] = select_hover(vehicle, w, speed_min_fraction=cfg.speed_min_fraction)
     return _HOVERS[key]
+
+
+# ----------------------------------------------------------------------------------------
+# the measured table of docs/spinning.md:  python -m octoftc.control.primary_axis.harness
+# ----------------------------------------------------------------------------------------
+CASES = (("storm8", "case4 {4,7,8}", (0, 0, 0, 1, 0, 0, 1, 1)), ("storm8", "case5 {1,5}", (1, 0, 0, 0, 1, 0, 0, 0)),
+         ("quad-x", "quad-x, rotor 4 lost", (1, 1, 1, 0)), ("quad-x", "quad-x, rotors 2+4 lost", (1, 0, 1, 0)))
+
+
+def main(argv=None) -> None:
+    import argparse
+
+    from ...plant.vehicle import load_vehicle
+    from . import design
+
+    ap = argparse.ArgumentParser(description="primary-axis controller in the small harness: the paper's manoeuvre "
+                                 "from rest (65 s, wind paper-indoor, noise 3e-7)")
+    ap.add_argument("--duration", type=float, default=65.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--jr", default="5.3e-5,1e-4,2e-4", help="rotor inertias [kg m^2], comma separated")
+    ap.add_argument("--wind", default="paper-indoor")
+    a = ap.parse_args(argv)
+    print("| airframe / set | J_r [kg m^2] | hover tilt [deg] | spin [deg/s] | completed | pos RMS [m] | tilt RMS [deg] "
+          "| max tilt [deg] | redistributed steps |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for vname, label, w in CASES:
+        for jr in (float(v) for v in a.jr.split(",")):
+            veh = load_vehicle(vname).replace(rotor_inertia_kgm2=jr)
+            d = design(Config(), veh, np.asarray(w, dtype=float))
+            r = simulate(veh, w, duration_s=a.duration, track=True, start="rest", seed=a.seed, wind=a.wind)
+            ok = math.isnan(r.failed_at_s)
+            pos, tilt = r.rms(10.0) if ok else (math.nan, math.nan)
+            print(f"| {label} | {jr:g} | {d.hover.tilt_deg:.2f} | {d.hover.spin_dps:+.0f} | "
+                  f"{'yes' if ok else f'no ({r.failed_at_s:.1f} s)'} | {pos:.3f} | {tilt:.2f} | "
+                  f"{float(np.max(r.tilt_deg[r.t >= 10.0])) if ok else math.nan:.2f} | {r.clip_fraction:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
