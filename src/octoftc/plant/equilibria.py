@@ -418,7 +418,8 @@ def _start_points(k: int, rng: np.random.Generator, n_starts: int):
 
 def relaxed_hovers(vehicle: Vehicle, effectiveness=None, u_max: float | None = None, geometry: str = "ring",
                    n_starts: int = 32, seed: int = 0, speed_min_fraction: float = 0.0,
-                   tilt_max_deg: float = TILT_MAX_DEG, first_only: bool = False, maxiter: int = 60) -> tuple[RelaxedHover, ...]:
+                   tilt_max_deg: float = TILT_MAX_DEG, first_only: bool = False, maxiter: int = 60,
+                   allocation: str = "free") -> tuple[RelaxedHover, ...]:
     """(c) Relaxed hovers (Mueller & D'Andrea, IJRR 2016, Sec. 3), least tilt first.
 
     Solves   min alpha   s.t.  rate derivatives = 0, vertical specific force = 0 (module docstring),
@@ -441,6 +442,12 @@ def relaxed_hovers(vehicle: Vehicle, effectiveness=None, u_max: float | None = N
         controller that needs two-sided authority may ask for).
     first_only : bool
         Stop at the first (least-tilt of the first converged batch) equilibrium.
+    allocation : {"free", "pinv"}
+        ``"free"``: any rotor speeds (the physical ceiling). ``"pinv"``: only rotor commands
+        that the yaw-free pseudo-inverse allocator W B^T (B W^2 B^T)^+ can produce, u = W B_FLM^T
+        lambda (lambda in R^3): the operating points such an allocator can hold for a controller that
+        demands (F_z, L, M) (the same set for <= 3 healthy rotors). Needs
+        ``speed_min_fraction`` > 0.
 
     Returns
     -------
@@ -462,22 +469,38 @@ def relaxed_hovers(vehicle: Vehicle, effectiveness=None, u_max: float | None = N
         return ()
     amax = math.radians(tilt_max_deg)
     bounds = [(smin, smax)] * k + [(0.0, amax), (-4 * math.pi, 4 * math.pi), (-10.0, 10.0)]
+    if allocation not in ("free", "pinv"):
+        raise ConfigError(f"allocation must be free or pinv, got {allocation!r}", field="allocation", value=allocation)
+    lin = None
+    if allocation == "pinv" and k > 3:
+        if smin <= 0:
+            raise ConfigError("allocation='pinv' needs speed_min_fraction > 0", field="speed_min_fraction",
+                              value=smin)
+        lin = _PinvMap(pb, B, w, smin, smax)
     rng = np.random.default_rng(seed)
     found: list[RelaxedHover] = []
-    cons = {"type": "eq", "fun": pb.fun, "jac": pb.jacobian}
     for alpha0, beta0, sgn in _start_points(k, rng, n_starts):
         z0 = np.concatenate([np.full(k, max(1.0 / math.sqrt(math.cos(alpha0)), smin)), [alpha0, beta0, sgn]])
         z0[:k] = np.minimum(z0[:k], smax)
         try:
-            sol = minimize(lambda z: z[k], z0, jac=lambda z: np.eye(k + 3)[k], method="SLSQP",
-                           bounds=bounds, constraints=[cons], options={"maxiter": maxiter, "ftol": 1e-12})
+            if lin is None:
+                sol = minimize(lambda z: z[k], z0, jac=lambda z: np.eye(k + 3)[k], method="SLSQP", bounds=bounds,
+                               constraints=[{"type": "eq", "fun": pb.fun, "jac": pb.jacobian}],
+                               options={"maxiter": maxiter, "ftol": 1e-12})
+                z = sol.x
+            else:
+                y0 = lin.start(z0)
+                sol = minimize(lambda y: y[3], y0, jac=lambda y: np.eye(6)[3], method="SLSQP",
+                               bounds=[(None, None)] * 3 + bounds[k:], constraints=lin.constraints(),
+                               options={"maxiter": maxiter, "ftol": 1e-12})
+                z = lin.z(sol.x)
         except (ValueError, FloatingPointError):
             continue
-        z = sol.x
         if np.max(np.abs(pb.fun(z))) > 1e-6:
             continue
-        # Newton polish on the residual (minimum-norm steps), keeps the bounds
-        z = _polish(pb, z, bounds)
+        if lin is None:
+            # Newton polish on the residual (minimum-norm steps), keeps the bounds
+            z = _polish(pb, z, bounds)
         hov = _make_relaxed(vehicle, w, geometry, pb, z)
         if hov is None:
             continue
@@ -487,6 +510,52 @@ def relaxed_hovers(vehicle: Vehicle, effectiveness=None, u_max: float | None = N
             break
     found.sort(key=lambda h: (round(h.tilt_rad, 6), -h.spin_radps))
     return tuple(found)
+
+
+class _PinvMap:
+    """Rotor speeds on the pseudo-inverse allocator's range: Omega_i^2 / Omega_ref^2 = (G y)_i with
+    G = W B_FLM^T (healthy columns, scaled); y = (lambda (3), alpha, beta, omega_s / ref)."""
+
+    def __init__(self, pb: _Problem, B, w, smin, smax):
+        self.pb = pb
+        k = pb.idx.size
+        G = (w[:, None] * B[:3].T)[pb.idx]
+        self.G = G / np.abs(G).max(axis=0, keepdims=True)
+        self.k = k
+        self.lo = smin**2
+        self.hi = smax**2
+
+    def z(self, y):
+        q = np.maximum(self.G @ y[:3], 1e-12)
+        return np.concatenate([np.sqrt(q), y[3:]])
+
+    def start(self, z0):
+        lam = np.linalg.lstsq(self.G, z0[: self.k] ** 2, rcond=None)[0]
+        return np.concatenate([lam, z0[self.k:]])
+
+    def constraints(self):
+        k = self.k
+        G = self.G
+
+        def feq(y):
+            return self.pb.fun(self.z(y))
+
+        def jeq(y):
+            z = self.z(y)
+            J = self.pb.jacobian(z)
+            dz = np.zeros((k + 3, 6))
+            dz[:k, :3] = G / (2.0 * z[:k, None])
+            dz[k:, 3:] = np.eye(3)
+            return J @ dz
+
+        def fin(y):
+            q = G @ y[:3]
+            return np.concatenate([q - self.lo, self.hi - q])
+
+        Jin = np.zeros((2 * k, 6))
+        Jin[:k, :3] = G
+        Jin[k:, :3] = -G
+        return [{"type": "eq", "fun": feq, "jac": jeq}, {"type": "ineq", "fun": fin, "jac": lambda y: Jin}]
 
 
 def _polish(pb: _Problem, z, bounds, iters: int = 8):

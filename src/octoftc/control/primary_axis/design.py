@@ -260,9 +260,13 @@ def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry
 def select_hover(vehicle: Vehicle, w, geometry: str = "ring", speed_min_fraction: float = 0.15,
                  u_max: float | None = None) -> RelaxedHover:
     """The operating point of the controller: the least-tilt relaxed hover with every healthy rotor
-    at >= ``speed_min_fraction`` x the equal-share speed; the least-tilt one if none has that margin."""
-    for frac in (speed_min_fraction, 0.0):
-        hov = relaxed_hovers(vehicle, w, u_max, geometry, speed_min_fraction=frac)
+    at >= ``speed_min_fraction`` x the equal-share speed, on the range of the yaw-free
+    pseudo-inverse allocator (``allocation="pinv"``, so that the allocator of (F_z, L, M) gives
+    back its rotor speeds); the least-tilt free one if none has that margin."""
+    for frac, alloc in ((speed_min_fraction, "pinv"), (0.0, "free")):
+        if alloc == "pinv" and frac <= 0:
+            continue
+        hov = relaxed_hovers(vehicle, w, u_max, geometry, speed_min_fraction=frac, allocation=alloc)
         if hov:
             return hov[0]
     raise ConfigError(f"no relaxed hover exists for effectiveness {np.asarray(w).tolist()} (octoftc trim)",
