@@ -91,7 +91,7 @@ def test_step_at_the_equilibrium_demands_the_trim_wrench(storm8):
     h = d.hover
     meas = Measured(h.state(), np.full(8, np.nan), np.zeros(8))
     meas.x[9:12] = (0.0, 0.0, -10.0)
-    meas.x[3:6] = 0.0  # the orbit's mm/s velocity aside, so the position loop sees no error
+    # the orbit velocity h.body_velocity is removed by the controller itself
     ref = np.zeros(REF_SIZE)
     ref[2] = -10.0
     out = new_controller_output()

@@ -8,7 +8,9 @@ Controller contract (:mod:`octoftc.sim.contracts`): ``Config``, ``Params``, ``St
 Per step:
 
 1. position loop (PID in NED):  a = a_d + K_p (p_d - p) + K_d (v_d - v) + K_i int (p_d - p),
-   horizontal part limited to g tan(tilt_cmd_max);
+   horizontal part limited to g tan(tilt_cmd_max); v = R^T (V_b - sigma V_b,bar) without the
+   equilibrium's orbit velocity V_b,bar (constant in body axes, a circle of a few mm at the spin
+   rate in the world);
 2. desired primary axis (world, up):  n_des = f / |f| with the specific force f = a - g e_3;
    in body axes nu = R n_des;
 3. reduced attitude LQR:  (L, M) = (L_bar, M_bar) - E K s,  s = (p - p_bar, q - q_bar,
@@ -73,6 +75,7 @@ class Params(NamedTuple):
     s_bar: np.ndarray  # (G, 4) (p_bar, q_bar, n_x, n_y) on the schedule; row G-1 = the relaxed hover
     LM_bar: np.ndarray  # (G, 2) trim moments [N m]
     r_bar: float  # equilibrium yaw rate [rad/s]; schedule variable sigma = clip(r / r_bar, 0, 1)
+    vb_bar: np.ndarray  # (3,) the equilibrium's orbit velocity in body axes [m/s] (removed, x sigma)
     kp: float
     kd: float
     ki: float
@@ -126,6 +129,7 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
         K[j, :m] = Kprev
         E[j, :, :m] = Eprev
     return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), K, E, sb, LM, float(h.body_rate[2]),
+                  np.asarray(h.body_velocity, dtype=float).copy(),
                   float(config.pos_kp), float(config.pos_kd), float(config.pos_ki), float(config.int_max_m_s),
                   float(vehicle.gravity_mps2 * math.tan(math.radians(config.tilt_cmd_max_deg))),
                   -math.cos(math.radians(config.axis_error_max_deg)), w.copy())
@@ -186,7 +190,24 @@ def step(params, state, t, dt, meas, ref, report, out):
     r20 = cph * sth * cps + sph * sps
     r21 = cph * sth * sps - sph * cps
     r22 = cph * cth
-    Ub, Vb, Wb = x[3], x[4], x[5]
+    # spin schedule: sigma = r / r_bar in [0, 1], linear between the G designs
+    G = params.s_bar.shape[0]
+    sg = x[8] / params.r_bar if params.r_bar != 0.0 else 1.0
+    if sg < 0.0:
+        sg = 0.0
+    elif sg > 1.0:
+        sg = 1.0
+    fj = sg * (G - 1)
+    j0 = int(fj)
+    if j0 >= G - 1:
+        j0 = G - 2
+    c1 = fj - j0
+    c0 = 1.0 - c1
+    # body velocity less the equilibrium's orbit (a body-fixed velocity at the spin rate, which the
+    # position loop must not fight)
+    Ub = x[3] - sg * params.vb_bar[0]
+    Vb = x[4] - sg * params.vb_bar[1]
+    Wb = x[5] - sg * params.vb_bar[2]
     vn = r00 * Ub + r10 * Vb + r20 * Wb
     ve = r01 * Ub + r11 * Vb + r21 * Wb
     vd = r02 * Ub + r12 * Vb + r22 * Wb
@@ -216,19 +237,6 @@ def step(params, state, t, dt, meas, ref, report, out):
     nux = r00 * nd[0] + r01 * nd[1] + r02 * nd[2]
     nuy = r10 * nd[0] + r11 * nd[1] + r12 * nd[2]
     nuz = r20 * nd[0] + r21 * nd[1] + r22 * nd[2]
-    # spin schedule: sigma = r / r_bar in [0, 1], linear between the G designs
-    G = params.s_bar.shape[0]
-    sg = x[8] / params.r_bar if params.r_bar != 0.0 else 1.0
-    if sg < 0.0:
-        sg = 0.0
-    elif sg > 1.0:
-        sg = 1.0
-    fj = sg * (G - 1)
-    j0 = int(fj)
-    if j0 >= G - 1:
-        j0 = G - 2
-    c1 = fj - j0
-    c0 = 1.0 - c1
     sb = params.s_bar
     K = params.K
     LMb = params.LM_bar
