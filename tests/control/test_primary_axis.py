@@ -129,3 +129,27 @@ def test_quadx_one_rotor_lost_spins_up_and_holds(storm8):
     assert pos < 0.15 and tilt < 5.0
     # it really spins: the yaw rate reaches the equilibrium's
     assert abs(math.degrees(r.x[-1, 8])) > 900
+
+
+def test_yaw_state_linearisation_carries_the_allocators_yaw_moment(storm8):
+    """5-state design: the r row of B is the yaw moment of the allocated rotor change / Izz."""
+    from octoftc.control.allocation import weighted_pinv
+
+    w = np.array([1, 1, 1, 0, 0, 0, 0, 0.0])  # three adjacent rotors: relaxed hover only
+    d = primary_axis_lqr(storm8, w, yaw=True, Q=np.diag([1.0, 1, 400, 400, 0.01]))
+    assert d.A.shape == (5, 5) and d.B.shape[0] == 5
+    assert np.all(d.poles.real < 0)
+    B = effectiveness_matrix(storm8)
+    for j in range(d.B.shape[1]):
+        du = weighted_pinv(B[:3], w) @ np.array([0.0, *d.E[:, j]])
+        assert d.B[4, j] == pytest.approx((B[3] * w) @ du / storm8.inertia_kgm2[2], rel=1e-5)
+    assert d.A[4, 4] == pytest.approx(-storm8.drag_rotational_Nmsprad[2] / storm8.inertia_kgm2[2], rel=1e-6)
+
+
+def test_relaxed_three_adjacent_rotors_hold_a_hover(storm8):
+    """{1, 2, 3}: no level hover; the 16-degree relaxed hover is held (from the equilibrium)."""
+    w = np.array([1, 1, 1, 0, 0, 0, 0, 0.0])
+    r = simulate(storm8, w, duration_s=4.0, start="equilibrium", decimate=20)
+    assert math.isnan(r.failed_at_s)
+    pos, tilt = r.rms(1.0)
+    assert pos < 0.1 and 10 < tilt < 25

@@ -65,14 +65,17 @@ class Config(BaseModel):
     int_max_m_s: float = Field(2.0, gt=0, description="clamp of each position integral [m s]")
     tilt_cmd_max_deg: float = Field(30.0, gt=0, lt=80, description="largest tilt of n_des from vertical [deg]")
     axis_error_max_deg: float = Field(60.0, gt=0, lt=85, description="nu_z <= -cos(this) in the thrust [deg]")
+    yaw_state: bool = Field(True, description="design on (p, q, nu_x, nu_y, r) with the inputs through the "
+                            "allocator (the yaw coupling of the rotor-speed changes) instead of M&D's 4 states")
+    q_yaw: float = Field(0.01, ge=0, description="LQR weight on the yaw-rate deviation (yaw_state) [1/(rad/s)^2]")
 
 
 class Params(NamedTuple):
     mass: float  # kg
     g: float  # m/s^2
-    K: np.ndarray  # (G, 2, 4) gains on the spin schedule (zero row when only one moment direction)
+    K: np.ndarray  # (G, 2, 5) gains on the schedule, state (p, q, nu_x, nu_y, r) (zero row/col unused)
     E: np.ndarray  # (G, 2, 2) (L, M) per input at each schedule point (zero column when only one)
-    s_bar: np.ndarray  # (G, 4) (p_bar, q_bar, n_x, n_y) on the schedule; row G-1 = the relaxed hover
+    s_bar: np.ndarray  # (G, 5) (p_bar, q_bar, n_x, n_y, r_bar) on the schedule; row G-1 = the relaxed hover
     LM_bar: np.ndarray  # (G, 2) trim moments [N m]
     r_bar: float  # equilibrium yaw rate [rad/s]; schedule variable sigma = clip(r / r_bar, 0, 1)
     vb_bar: np.ndarray  # (3,) the equilibrium's orbit velocity in body axes [m/s] (removed, x sigma)
@@ -87,7 +90,7 @@ class Params(NamedTuple):
 
 class State(NamedTuple):
     xi: np.ndarray  # (3,) position integral [m s]
-    e: np.ndarray  # (4,) scratch: reduced-attitude error
+    e: np.ndarray  # (5,) scratch: reduced-attitude error (p, q, nu_x, nu_y, r)
     nd: np.ndarray  # (3,) scratch: n_des (world)
 
 
@@ -103,16 +106,18 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
     G = config.schedule_points
     sig = np.linspace(0.0, 1.0, G)
     pts = spin_schedule(vehicle, w, h, sig)
-    K = np.zeros((G, 2, 4))
+    K = np.zeros((G, 2, 5))
     E = np.zeros((G, 2, 2))
-    sb = np.zeros((G, 4))
+    sb = np.zeros((G, 5))
     LM = np.zeros((G, 2))
-    Q = np.diag([config.q_rate, config.q_rate, config.q_axis, config.q_axis])
+    qd = [config.q_rate, config.q_rate, config.q_axis, config.q_axis] + ([config.q_yaw] if config.yaw_state else [])
+    Q = np.diag(qd)
+    ns = len(qd)
     share = math.sqrt(vehicle.weight_N / (vehicle.thrust_coeff_N_per_rpm2 * max(float(w.sum()), 1e-9)))
     Kprev, Eprev = des.K, des.E
     for j in range(G - 1, -1, -1):  # from the equilibrium down to sigma = 0
         pt = pts[j]
-        sb[j] = (pt.body_rate[0], pt.body_rate[1], pt.axis[0], pt.axis[1])
+        sb[j] = (pt.body_rate[0], pt.body_rate[1], pt.axis[0], pt.axis[1], pt.body_rate[2])
         LM[j] = pt.wrench[1:3]
         if j < G - 1:
             # the inputs of this point: rotors whose quasi-trim speed leaves two-sided authority
@@ -121,12 +126,13 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
             if Ej.shape[1] == 0:
                 Ej = des.E
             try:
-                dj = lqr_about(vehicle, w, pt, Q, config.r_moment * np.eye(Ej.shape[1]), E=Ej)
+                dj = lqr_about(vehicle, w, pt, Q, config.r_moment * np.eye(Ej.shape[1]), E=Ej,
+                               yaw=config.yaw_state)
                 Kprev, Eprev = dj.K, Ej
             except ConfigError:
                 pass  # not stabilisable (a pair at rest): keep the next point's gain
         m = Kprev.shape[0]
-        K[j, :m] = Kprev
+        K[j, :m, :ns] = Kprev
         E[j, :, :m] = Eprev
     return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), K, E, sb, LM, float(h.body_rate[2]),
                   np.asarray(h.body_velocity, dtype=float).copy(),
@@ -138,9 +144,9 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
 def design(config: Config, vehicle: Vehicle, effectiveness) -> PrimaryAxisDesign:
     w = np.asarray(effectiveness, dtype=float)
     m = 2 if _n_inputs(vehicle, w) == 2 else 1
-    Q = np.diag([config.q_rate, config.q_rate, config.q_axis, config.q_axis])
-    return primary_axis_lqr(vehicle, w, Q=Q, R=config.r_moment * np.eye(m),
-                            speed_min_fraction=config.speed_min_fraction)
+    qd = [config.q_rate, config.q_rate, config.q_axis, config.q_axis] + ([config.q_yaw] if config.yaw_state else [])
+    return primary_axis_lqr(vehicle, w, Q=np.diag(qd), R=config.r_moment * np.eye(m),
+                            speed_min_fraction=config.speed_min_fraction, yaw=config.yaw_state)
 
 
 def _n_inputs(vehicle: Vehicle, w) -> int:
@@ -163,7 +169,7 @@ def build(config: Config, vehicle: Vehicle, dt: float, B) -> Params:
 
 
 def init_state(params: Params) -> State:
-    return State(np.zeros(3), np.zeros(4), np.zeros(3))
+    return State(np.zeros(3), np.zeros(5), np.zeros(3))
 
 
 @kernel
@@ -245,6 +251,7 @@ def step(params, state, t, dt, meas, ref, report, out):
     e[1] = x[7] - (c0 * sb[j0, 1] + c1 * sb[j0 + 1, 1])
     e[2] = nux - (c0 * sb[j0, 2] + c1 * sb[j0 + 1, 2])
     e[3] = nuy - (c0 * sb[j0, 3] + c1 * sb[j0 + 1, 3])
+    e[4] = x[8] - (c0 * sb[j0, 4] + c1 * sb[j0 + 1, 4])
     E = params.E
     Lm = c0 * LMb[j0, 0] + c1 * LMb[j0 + 1, 0]
     Mm = c0 * LMb[j0, 1] + c1 * LMb[j0 + 1, 1]
@@ -253,7 +260,7 @@ def step(params, state, t, dt, meas, ref, report, out):
         cj = c0 if jj == 0 else c1
         v0 = 0.0
         v1 = 0.0
-        for i in range(4):
+        for i in range(5):
             v0 -= K[jg, 0, i] * e[i]
             v1 -= K[jg, 1, i] * e[i]
         Lm += cj * (E[jg, 0, 0] * v0 + E[jg, 0, 1] * v1)

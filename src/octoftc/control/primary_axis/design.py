@@ -69,14 +69,20 @@ def moment_directions(B, w, tol: float = 1e-9) -> np.ndarray:
 
 
 def primary_axis_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHover,
-                               geometry: str = "ring", E=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                               geometry: str = "ring", E=None, yaw: bool = False
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Linearisation (A, B, E) of the reduced attitude about ``hover`` (Mueller & D'Andrea 2014,
     eq. 15-18 with the plant's J_r, drag and inertia terms).
 
+    With ``yaw=True`` the yaw rate is a fifth state, s = (p, q, nu_x, nu_y, r), and the inputs act
+    through the yaw-free pseudo-inverse allocator: a moment input v_j changes the rotor commands by
+    du = W B_FLM^T (B_FLM W^2 B_FLM^T)^+ (0, E_j), and the plant's rate derivatives are
+    differentiated along du (so the input's yaw moment and its change of J_r Omega_r enter B).
+
     Returns
     -------
-    A : (4, 4) for s = (p, q, nu_x, nu_y) deviations [rad/s, rad/s, -, -]
-    B : (4, m), inputs = moment deviations along the columns of E [N m]
+    A : (4, 4) for s = (p, q, nu_x, nu_y) deviations [rad/s, rad/s, -, -]  ((5, 5) with yaw)
+    B : (4, m), inputs = moment deviations along the columns of E [N m]  ((5, m) with yaw)
     E : (2, m) (L, M) directions, from :func:`moment_directions` (or the ``E`` given)
     """
     w = np.asarray(effectiveness, dtype=float)
@@ -128,7 +134,37 @@ def primary_axis_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHo
     E = moment_directions(Bm, w) if E is None else np.asarray(E, dtype=float)
     B = np.zeros((4, E.shape[1]))
     B[0:2] = Bpq @ E
-    return A, B, E
+    if not yaw:
+        return A, B, E
+    from ..allocation import weighted_pinv
+
+    def rates3(x, uu):
+        f = np.zeros(5)
+        rotor_forces(np.ascontiguousarray(uu), np.ascontiguousarray(w), P, f)
+        rigid_body_derivative(x, f, wind, P, out_p)
+        return out_p[6:9].copy()
+
+    A5 = np.zeros((5, 5))
+    A5[:4, :4] = A
+    # columns p, q and r of the rate rows, from the plant (r: the yaw damping and the p q term)
+    for j, col in ((0, 6), (1, 7), (4, 8)):
+        h = 1e-6
+        xp = x0.copy()
+        xp[col] += h
+        xm = x0.copy()
+        xm[col] -= h
+        d3 = (rates3(xp, u) - rates3(xm, u)) / (2 * h)
+        A5[0, j], A5[1, j], A5[4, j] = d3
+    A5[2, 4] = ny  # nu_x-dot = r nu_y - q nu_z
+    A5[3, 4] = -nx  # nu_y-dot = p nu_z - r nu_x
+    Pinv = weighted_pinv(Bm[:3], w)
+    B5 = np.zeros((5, E.shape[1]))
+    for j in range(E.shape[1]):
+        du = Pinv @ np.array([0.0, E[0, j], E[1, j]])
+        sc = 1e-3
+        d3 = (rates3(x0, np.maximum(u + sc * du, 0.0)) - rates3(x0, np.maximum(u - sc * du, 0.0))) / (2 * sc)
+        B5[0, j], B5[1, j], B5[4, j] = d3
+    return A5, B5, E
 
 
 def quasi_trim_moments(vehicle: Vehicle, effectiveness, hover: RelaxedHover, geometry: str = "ring") -> np.ndarray:
@@ -194,7 +230,7 @@ def controllability_rank(A, B, tol: float = 1e-9) -> int:
 
 def primary_axis_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: RelaxedHover | None = None,
                      geometry: str = "ring", speed_min_fraction: float = 0.15,
-                     u_max: float | None = None) -> PrimaryAxisDesign:
+                     u_max: float | None = None, yaw: bool = False) -> PrimaryAxisDesign:
     """LQR on the reduced attitude (p, q, nu_x, nu_y) about a relaxed hover (Mueller & D'Andrea,
     ICRA 2014, Sec. V-A: infinite-horizon LQR on the linearisation eq. 17-18).
 
@@ -212,6 +248,8 @@ def primary_axis_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: Rel
         healthy rotors all run at >= ``speed_min_fraction`` of the equal-share hover speed (so that
         every rotor can both speed up and slow down), or if none, the least-tilt one.
     u_max : float, optional. Omega_max^2 [rpm^2] for the equilibrium search.
+    yaw : bool. Add the yaw rate as a fifth state (s = (p, q, nu_x, nu_y, r), Q (5, 5), default
+        weight 0.01 on r) with the inputs through the allocator (:func:`primary_axis_linearisation`).
 
     Returns
     -------
@@ -226,25 +264,26 @@ def primary_axis_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: Rel
     w = np.asarray(effectiveness, dtype=float)
     if hover is None:
         hover = select_hover(vehicle, w, geometry, speed_min_fraction, u_max)
-    return lqr_about(vehicle, w, hover, Q, R, geometry)
+    return lqr_about(vehicle, w, hover, Q, R, geometry, yaw=yaw)
 
 
 def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry: str = "ring",
-              E=None) -> PrimaryAxisDesign:
+              E=None, yaw: bool = False) -> PrimaryAxisDesign:
     """The LQR of :func:`primary_axis_lqr` about a given operating point ``hover`` (inputs along
     ``E`` (2, m) if given, else all the moment directions of the healthy rotors)."""
     from scipy.linalg import solve_continuous_are
 
     w = np.asarray(w, dtype=float)
-    A, B, E = primary_axis_linearisation(vehicle, w, hover, geometry, E)
+    A, B, E = primary_axis_linearisation(vehicle, w, hover, geometry, E, yaw)
+    ns = A.shape[0]
     m = B.shape[1]
     if m == 0:
         raise ConfigError("the healthy rotors make no moment at constant thrust: the primary axis cannot be "
                           "controlled", field="effectiveness", value=w.tolist())
-    Q = np.diag([1.0, 1.0, 400.0, 400.0]) if Q is None else np.asarray(Q, dtype=float)
+    Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01][:ns]) if Q is None else np.asarray(Q, dtype=float)
     R = 25.0 * np.eye(m) if R is None else np.atleast_2d(np.asarray(R, dtype=float))
-    if Q.shape != (4, 4):
-        raise ShapeError(f"Q must be (4, 4), got {Q.shape}")
+    if Q.shape != (ns, ns):
+        raise ShapeError(f"Q must be ({ns}, {ns}), got {Q.shape}")
     if R.shape != (m, m):
         raise ShapeError(f"R must be ({m}, {m}) for this fault set, got {R.shape}")
     try:
