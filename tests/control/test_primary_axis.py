@@ -142,7 +142,8 @@ def test_yaw_state_linearisation_carries_the_allocators_yaw_moment(storm8):
     B = effectiveness_matrix(storm8)
     for j in range(d.B.shape[1]):
         du = weighted_pinv(B[:3], w) @ np.array([0.0, *d.E[:, j]])
-        assert d.B[4, j] == pytest.approx((B[3] * w) @ du / storm8.inertia_kgm2[2], rel=1e-5)
+        assert d.B[4, j] == pytest.approx((B[3] * w) @ du / storm8.inertia_kgm2[2], rel=1e-5, abs=1e-6)
+    assert np.max(np.abs(d.B[4])) > 1.0  # the moment inputs do move yaw here
     assert d.A[4, 4] == pytest.approx(-storm8.drag_rotational_Nmsprad[2] / storm8.inertia_kgm2[2], rel=1e-6)
 
 
