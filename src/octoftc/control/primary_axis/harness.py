@@ -234,7 +234,12 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jr", default="5.3e-5,1e-4,2e-4", help="rotor inertias [kg m^2], comma separated")
     ap.add_argument("--wind", default="paper-indoor")
+    ap.add_argument("--survey", action="store_true", help="instead: every storm8 set without a level hover "
+                    "(hover hold, 15 s, from its equilibrium and from rest)")
     a = ap.parse_args(argv)
+    if a.survey:
+        survey(a.seed, a.wind)
+        return
     print("| airframe / set | J_r [kg m^2] | hover tilt [deg] | spin [deg/s] | completed | pos RMS [m] | tilt RMS [deg] "
           "| max tilt [deg] | redistributed steps |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -248,6 +253,41 @@ def main(argv=None) -> None:
             print(f"| {label} | {jr:g} | {d.hover.tilt_deg:.2f} | {d.hover.spin_dps:+.0f} | "
                   f"{'yes' if ok else f'no ({r.failed_at_s:.1f} s)'} | {pos:.3f} | {tilt:.2f} | "
                   f"{float(np.max(r.tilt_deg[r.t >= 10.0])) if ok else math.nan:.2f} | {r.clip_fraction:.3f} |")
+
+
+def survey(seed: int = 1, wind: str | None = "paper-indoor", duration_s: float = 15.0) -> dict:
+    """Hover hold of every storm8 set whose class is level-spinning or relaxed, started at its
+    equilibrium (10 m up) and from rest; prints one line per set and the counts."""
+    import collections
+
+    from ...campaign.spec import all_masks
+    from ...plant.equilibria import analyse_hover
+    from ...plant.vehicle import load_vehicle
+    from . import design
+
+    veh = load_vehicle("storm8")
+    cnt: collections.Counter = collections.Counter()
+    for m in all_masks():
+        w = np.array([float(c) for c in m])
+        cls = analyse_hover(veh, w, relaxed="if-needed", n_starts=16).hover_class
+        if cls == "level":
+            continue
+        try:
+            d = design(Config(), veh, w)
+        except Exception as exc:  # noqa: BLE001  (reported per set)
+            print(f"{m} {cls}: no design ({str(exc)[:70]})")
+            cnt[(cls, "no design")] += 1
+            continue
+        res = []
+        for start in ("equilibrium", "rest"):
+            r = simulate(veh, w, duration_s=duration_s, start=start, seed=seed, wind=wind, decimate=50,
+                         hold=(0.0, 0.0, -10.0) if start == "equilibrium" else (0.0, 0.0, 0.0))
+            ok = math.isnan(r.failed_at_s) and r.rms(5.0)[0] < 0.5
+            res.append(ok)
+            cnt[(cls, start, ok)] += 1
+        print(f"{m} {cls} tilt {d.hover.tilt_deg:.1f} from-equilibrium {res[0]} from-rest {res[1]}", flush=True)
+    print(dict(cnt))
+    return dict(cnt)
 
 
 if __name__ == "__main__":
