@@ -216,8 +216,9 @@ def _residual(z, idx, w_eff, P, speed_ref, spin_ref, x, u, f5, wind, xdot, res):
     """Scaled equilibrium residual of a relaxed hover; z = (Omega_idx / speed_ref, alpha, beta,
     omega_s / spin_ref).
 
-    res = (I (p, q, r)-dot / (m g l_ref)... ) : rows 0-2 the torques I omega-dot [N m] divided by
-    ``P.mass * P.g * 0.1``, row 3 the vertical specific force n . V_b-dot [m/s^2] divided by g.
+    Rows 0-2: the torques I omega-dot [N m] divided by ``m g * 0.1 m``; row 3: the vertical
+    specific force -n . V_b-dot [m/s^2] (at V_b = 0, exact for isotropic drag) divided by g.
+    The state has Euler angles that put n to world up and body rates omega_s n.
     """
     k = idx.shape[0]
     for i in range(u.shape[0]):

@@ -96,7 +96,6 @@ def primary_axis_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHo
     x0 = hover.state()
     wind = np.zeros(6)
     out_p = np.zeros(N_STATES)
-    out_m = np.zeros(N_STATES)
 
     def rates(x, f):
         rigid_body_derivative(x, f, wind, P, out_p)
@@ -117,7 +116,6 @@ def primary_axis_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHo
         fm = f5.copy()
         fm[1 + j] -= 1e-3
         Bpq[:, j] = (rates(x0, fp) - rates(x0, fm)) / 2e-3
-    del out_m
     n = hover.axis
     p, q, r = hover.body_rate
     nx, ny, nz = n
