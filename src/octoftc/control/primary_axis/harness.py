@@ -234,11 +234,13 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jr", default="5.3e-5,1e-4,2e-4", help="rotor inertias [kg m^2], comma separated")
     ap.add_argument("--wind", default="paper-indoor")
-    ap.add_argument("--survey", action="store_true", help="instead: every storm8 set without a level hover "
+    ap.add_argument("--survey", action="store_true", help="instead: every set of --vehicle without a level hover "
                     "(hover hold, 15 s, from its equilibrium and from rest)")
+    ap.add_argument("--vehicle", default="storm8", help="vehicle of --survey")
+    ap.add_argument("--min-healthy", type=int, default=1, help="--survey: only sets with at least this many rotors")
     a = ap.parse_args(argv)
     if a.survey:
-        survey(a.seed, a.wind)
+        survey(a.seed, a.wind, vehicle=a.vehicle, min_healthy=a.min_healthy)
         return
     print("| airframe / set | J_r [kg m^2] | hover tilt [deg] | spin [deg/s] | completed | pos RMS [m] | tilt RMS [deg] "
           "| max tilt [deg] | redistributed steps |")
@@ -255,9 +257,10 @@ def main(argv=None) -> None:
                   f"{float(np.max(r.tilt_deg[r.t >= 10.0])) if ok else math.nan:.2f} | {r.clip_fraction:.3f} |")
 
 
-def survey(seed: int = 1, wind: str | None = "paper-indoor", duration_s: float = 15.0) -> dict:
-    """Hover hold of every storm8 set whose class is level-spinning or relaxed, started at its
-    equilibrium (10 m up) and from rest; prints one line per set and the counts."""
+def survey(seed: int = 1, wind: str | None = "paper-indoor", duration_s: float = 15.0, vehicle: str = "storm8",
+           min_healthy: int = 1) -> dict:
+    """Hover hold of every set of ``vehicle`` whose class is level-spinning or relaxed, started at
+    its equilibrium (10 m up) and from rest; prints one line per set and the counts."""
     import collections
 
     from ...campaign.spec import all_masks
@@ -265,9 +268,11 @@ def survey(seed: int = 1, wind: str | None = "paper-indoor", duration_s: float =
     from ...plant.vehicle import load_vehicle
     from . import design
 
-    veh = load_vehicle("storm8")
+    veh = load_vehicle(vehicle)
     cnt: collections.Counter = collections.Counter()
-    for m in all_masks():
+    for m in all_masks(None, veh.n_rotors):
+        if m.count("1") < min_healthy:
+            continue
         w = np.array([float(c) for c in m])
         cls = analyse_hover(veh, w, relaxed="if-needed", n_starts=16).hover_class
         if cls == "level":
