@@ -154,3 +154,22 @@ def test_relaxed_three_adjacent_rotors_hold_a_hover(storm8):
     assert math.isnan(r.failed_at_s)
     pos, tilt = r.rms(1.0)
     assert pos < 0.1 and 10 < tilt < 25
+
+
+def test_rotor_subset_flies_a_set_the_full_allocation_cannot_spin_up(storm8):
+    """{1, 2, 3, 5}: over all four rotors the operating point is tilted and the spin-up from rest
+    fails; with rotors = "trim" only the rotors of the level yaw-free trim are allocated."""
+    from octoftc.control.primary_axis import rotor_subset
+
+    w = np.array([1, 1, 1, 0, 1, 0, 0, 0.0])
+    cfg = Config(rotors="trim")
+    sub = rotor_subset(cfg, storm8, w)
+    assert np.all(sub <= w) and 2 <= int((sub > 0).sum()) < 4
+    P = build_for(cfg, storm8, 1e-3, effectiveness_matrix(storm8), w)
+    assert np.array_equal(P.w_alloc, sub) and np.array_equal(P.w_design, w)
+    r = simulate(storm8, w, cfg, duration_s=5.0, start="rest", hold=(0.0, 0.0, 0.0), decimate=20)
+    assert math.isnan(r.failed_at_s)
+    assert r.rms(3.0)[0] < 0.15
+    assert np.all(r.u[:, sub == 0] == 0)  # the unused healthy rotors get no command
+    bad = simulate(storm8, w, Config(), duration_s=5.0, start="rest", hold=(0.0, 0.0, 0.0), decimate=20)
+    assert not math.isnan(bad.failed_at_s)  # the limitation this option works around

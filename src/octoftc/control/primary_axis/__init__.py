@@ -35,6 +35,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..._numba import kernel
@@ -68,6 +70,9 @@ class Config(BaseModel):
     yaw_state: bool = Field(True, description="design on (p, q, nu_x, nu_y, r) with the inputs through the "
                             "allocator (the yaw coupling of the rotor-speed changes) instead of M&D's 4 states")
     q_yaw: float = Field(0.01, ge=0, description="LQR weight on the yaw-rate deviation (yaw_state) [1/(rad/s)^2]")
+    rotors: Literal["all", "trim"] = Field("all", description="'all': allocate over every healthy rotor; 'trim': "
+                                           "only over those that run in the least-|N| level yaw-free trim "
+                                           "(Params.w_alloc; the allocator must use it)")
 
 
 class Params(NamedTuple):
@@ -86,6 +91,7 @@ class Params(NamedTuple):
     a_h_max: float  # m/s^2
     nu_z_max: float  # -cos(axis_error_max)
     w_design: np.ndarray  # (n,) the fault set of the design
+    w_alloc: np.ndarray  # (n,) the effectiveness the allocator must use (= w_design unless rotors = "trim")
 
 
 class State(NamedTuple):
@@ -99,7 +105,8 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
     from ...plant.geometry import effectiveness_matrix
     from .design import lqr_about, moment_directions, spin_schedule
 
-    w = np.asarray(effectiveness, dtype=float)
+    w_true = np.asarray(effectiveness, dtype=float)
+    w = rotor_subset(config, vehicle, w_true)
     Bm = effectiveness_matrix(vehicle)
     des = design(config, vehicle, w)
     h = des.hover
@@ -138,7 +145,25 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
                   np.asarray(h.body_velocity, dtype=float).copy(),
                   float(config.pos_kp), float(config.pos_kd), float(config.pos_ki), float(config.int_max_m_s),
                   float(vehicle.gravity_mps2 * math.tan(math.radians(config.tilt_cmd_max_deg))),
-                  -math.cos(math.radians(config.axis_error_max_deg)), w.copy())
+                  -math.cos(math.radians(config.axis_error_max_deg)), w_true.copy(), w.copy())
+
+
+def rotor_subset(config: Config, vehicle: Vehicle, w) -> np.ndarray:
+    """The effectiveness the design and the allocator use: ``w`` itself, or with ``rotors = "trim"``
+    only the rotors that run (> 1 rpm) in the least-|N| level yaw-free trim (if one exists and
+    leaves at least two rotors)."""
+    w = np.asarray(w, dtype=float)
+    if config.rotors == "all":
+        return w
+    from ...plant.equilibria import level_spinning_hover
+
+    s = level_spinning_hover(vehicle, w)
+    if s is None:
+        return w
+    used = s.rotor_speed_rpm > 1.0
+    if int(used.sum()) < 2:
+        return w
+    return w * used
 
 
 def design(config: Config, vehicle: Vehicle, effectiveness) -> PrimaryAxisDesign:

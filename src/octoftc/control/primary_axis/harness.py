@@ -153,11 +153,12 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     report = new_report(n)
     report.w[:] = w
     out = new_controller_output()
-    A_alloc = np.ascontiguousarray(weighted_pinv(B[:3], w))
+    wa = np.ascontiguousarray(params.w_alloc)  # the controller's allocation set (rotors = "trim": a subset)
+    A_alloc = np.ascontiguousarray(weighted_pinv(B[:3], wa))
     D = np.diag([1.0, 1.0 / vehicle.inertia_kgm2[0], 1.0 / vehicle.inertia_kgm2[1]])
     A_minus = np.zeros((n, n, 3))
     for i in range(n):
-        wi = w.copy()
+        wi = wa.copy()
         wi[i] = 0.0
         A_minus[i] = weighted_pinv(D @ B[:3], wi) @ D
     P = plant_params(vehicle)
@@ -178,7 +179,7 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     if start == "equilibrium":
         from ...plant.equilibria import equilibrium_state
 
-        h = _hover_of(params, vehicle, w, cfg)
+        h = _hover_of(params, vehicle, wa, cfg)
         x = equilibrium_state(h.axis, h.body_rate, h.body_velocity)
         if not track:
             x[9:12] = hold
@@ -190,7 +191,7 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     log_ref = np.zeros((nlog, 3))
     log_u = np.zeros((nlog, n))
     ref = np.zeros(REF_SIZE)
-    steps, j, n_clip = _run(params, state, meas, report, out, A_alloc, A_minus, w, w > 0, umax, P, dt, n_steps, traj, track,
+    steps, j, n_clip = _run(params, state, meas, report, out, A_alloc, A_minus, w, wa > 0, umax, P, dt, n_steps, traj, track,
                             np.asarray(hold, dtype=float), noise, np.ascontiguousarray(gust), np.zeros(6), x,
                             rk4_work(), np.zeros(N_STATES), np.zeros(n), ref, np.zeros(9), decimate, log_t, log_x,
                             log_ref, log_u, math.radians(tilt_stop_deg))
@@ -238,9 +239,10 @@ def main(argv=None) -> None:
                     "(hover hold, 15 s, from its equilibrium and from rest)")
     ap.add_argument("--vehicle", default="storm8", help="vehicle of --survey")
     ap.add_argument("--min-healthy", type=int, default=1, help="--survey: only sets with at least this many rotors")
+    ap.add_argument("--rotors", default="all", choices=("all", "trim"), help="--survey: Config.rotors")
     a = ap.parse_args(argv)
     if a.survey:
-        survey(a.seed, a.wind, vehicle=a.vehicle, min_healthy=a.min_healthy)
+        survey(a.seed, a.wind, vehicle=a.vehicle, min_healthy=a.min_healthy, config=Config(rotors=a.rotors))
         return
     print("| airframe / set | J_r [kg m^2] | hover tilt [deg] | spin [deg/s] | completed | pos RMS [m] | tilt RMS [deg] "
           "| max tilt [deg] | redistributed steps |")
@@ -258,7 +260,7 @@ def main(argv=None) -> None:
 
 
 def survey(seed: int = 1, wind: str | None = "paper-indoor", duration_s: float = 15.0, vehicle: str = "storm8",
-           min_healthy: int = 1) -> dict:
+           min_healthy: int = 1, config: Config | None = None) -> dict:
     """Hover hold of every set of ``vehicle`` whose class is level-spinning or relaxed, started at
     its equilibrium (10 m up) and from rest; prints one line per set and the counts."""
     import collections
@@ -266,9 +268,10 @@ def survey(seed: int = 1, wind: str | None = "paper-indoor", duration_s: float =
     from ...campaign.spec import all_masks
     from ...plant.equilibria import analyse_hover
     from ...plant.vehicle import load_vehicle
-    from . import design
+    from . import design, rotor_subset
 
     veh = load_vehicle(vehicle)
+    cfg = Config() if config is None else config
     cnt: collections.Counter = collections.Counter()
     for m in all_masks(None, veh.n_rotors):
         if m.count("1") < min_healthy:
@@ -278,14 +281,14 @@ def survey(seed: int = 1, wind: str | None = "paper-indoor", duration_s: float =
         if cls == "level":
             continue
         try:
-            d = design(Config(), veh, w)
+            d = design(cfg, veh, rotor_subset(cfg, veh, w))
         except Exception as exc:  # noqa: BLE001  (reported per set)
             print(f"{m} {cls}: no design ({str(exc)[:70]})")
             cnt[(cls, "no design")] += 1
             continue
         res = []
         for start in ("equilibrium", "rest"):
-            r = simulate(veh, w, duration_s=duration_s, start=start, seed=seed, wind=wind, decimate=50,
+            r = simulate(veh, w, cfg, duration_s=duration_s, start=start, seed=seed, wind=wind, decimate=50,
                          hold=(0.0, 0.0, -10.0) if start == "equilibrium" else (0.0, 0.0, 0.0))
             ok = math.isnan(r.failed_at_s) and r.rms(5.0)[0] < 0.5
             res.append(ok)
