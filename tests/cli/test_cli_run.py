@@ -29,8 +29,9 @@ def test_run_writes_outputs_and_repeats_from_its_scenario(tmp_path):
     out2 = tmp_path / "b"
     assert main(["run", str(out / "scenario.toml"), "--out", str(out2), "--no-plots"]) == 0
     m2 = json.loads((out2 / "metrics.json").read_text())
-    m.pop("wall_time_s")
-    m2.pop("wall_time_s")
+    for k in ("wall_time_s", "compile_time_s"):
+        m.pop(k)
+        m2.pop(k)
     assert m == m2
     ds2 = xr.open_dataset(out2 / "timeseries.nc")
     assert np.array_equal(ds["z_e"].values, ds2["z_e"].values)

@@ -101,7 +101,7 @@ def test_step_at_the_equilibrium_demands_the_trim_wrench(storm8):
     assert out.wrench[3] == 0.0 and tuple(out.priority) == (1.0, 1.0, 1.0, 0.0)
     assert np.allclose(out.diag, 0.0, atol=1e-12)
     # the allocator's pseudo-inverse of (F_z, L, M) gives back the equilibrium's rotor speeds
-    from octoftc.control.allocation import weighted_pinv
+    from octoftc.allocation.matrices import weighted_pinv
 
     u = weighted_pinv(effectiveness_matrix(storm8)[:3], CASE4) @ out.wrench[:3]
     assert np.allclose(np.sqrt(np.maximum(u, 0)), h.rotor_speed_rpm, rtol=1e-6, atol=1e-3)
@@ -133,7 +133,7 @@ def test_quadx_one_rotor_lost_spins_up_and_holds(storm8):
 
 def test_yaw_state_linearisation_carries_the_allocators_yaw_moment(storm8):
     """5-state design: the r row of B is the yaw moment of the allocated rotor change / Izz."""
-    from octoftc.control.allocation import weighted_pinv
+    from octoftc.allocation.matrices import weighted_pinv
 
     w = np.array([1, 1, 1, 0, 0, 0, 0, 0.0])  # three adjacent rotors: relaxed hover only
     d = primary_axis_lqr(storm8, w, yaw=True, Q=np.diag([1.0, 1, 400, 400, 0.01]))

@@ -41,7 +41,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..control.allocation import MODE_FULL, MODE_NONE, MODES, control_mode
+from ..allocation.modes import MODE_FULL, MODE_NONE, MODES, control_mode
 from ..errors import ConfigError
 from ..plant.equilibria import HOVER_CLASSES, analyse_hover
 from ..plant.geometry import effectiveness_matrix, hover_trim

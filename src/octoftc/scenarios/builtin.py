@@ -3,7 +3,8 @@
 ``case1-literal`` (E7 read literally), ``case3-printed`` (the printed B of eq. 7, E3) and
 ``case4-clip`` (Case 4 with plain clipping instead of redistribution at the zero-speed bound),
 ``case5-paper-jr0`` and ``case5-jr0`` (Case 5 on a vehicle with J_r = 0, where the printed
-two-rotor law wobbles, D9).
+two-rotor law wobbles, D9), and the yaw-free flights of the primary-axis controller
+(:data:`SPIN`: ``case4-spin``, ``case5-spin``, their J_r variants, ``quadx-1lost``, ``quadx-2opp``).
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ TABLE4 = {
 }
 
 #: The paper option: the structure as printed with only the errata needed to fly.
-PAPER_OPTION = {"controller.outer_form": "position", "controller.allocation": "blocks",
-                "controller.weighting": "printed", "controller.two_rotor_axis": "roll"}
+PAPER_OPTION = {"controller.outer_form": "position", "allocation.kind": "blocks",
+                "allocation.weighting": "printed", "modes.two_rotor_axis": "roll"}
 
 
 def _case(name: str) -> dict:
@@ -30,11 +31,35 @@ def _case(name: str) -> dict:
             "faults": {"effectiveness": [float(v) for v in w], "onset_s": 0.0}}
 
 
+#: Yaw-free flight with the primary-axis controller (docs/spinning.md): name -> (vehicle,
+#: effectiveness, description). Wind (paper-indoor) and noise on, the paper's 65-s manoeuvre.
+SPIN = {
+    "case4-spin": ("storm8", TABLE4["case4"][1], "Case 4 set {4,7,8}, primary-axis controller (yaw given up)"),
+    "case5-spin": ("storm8", TABLE4["case5"][1], "Case 5 set {1,5}, primary-axis controller (yaw given up)"),
+    "case4-jr1e-4-spin": ("storm8-jr1e-4", TABLE4["case4"][1], "Case 4 set, J_r = 1e-4 kg m^2, primary-axis"),
+    "case4-jr2e-4-spin": ("storm8-jr2e-4", TABLE4["case4"][1], "Case 4 set, J_r = 2e-4 kg m^2, primary-axis"),
+    "case5-jr1e-4-spin": ("storm8-jr1e-4", TABLE4["case5"][1], "Case 5 set, J_r = 1e-4 kg m^2, primary-axis"),
+    "case5-jr2e-4-spin": ("storm8-jr2e-4", TABLE4["case5"][1], "Case 5 set, J_r = 2e-4 kg m^2, primary-axis"),
+    "quadx-1lost": ("quad-x", [1, 1, 1, 0], "quad-x with rotor 4 lost, primary-axis controller (yaw given up)"),
+    "quadx-2opp": ("quad-x", [1, 0, 1, 0], "quad-x with the opposite rotors 2 and 4 lost, primary-axis controller"),
+}
+
+
 def builtin_names() -> list[str]:
     names = []
     for c in TABLE4:
         names += [c, f"{c}-paper"]
-    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0"]
+    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN]
+
+
+def _spin(name: str) -> Scenario:
+    vehicle, w, desc = SPIN[name]
+    return parse_scenario({"name": name, "description": desc, "vehicle": vehicle,
+                           "faults": {"effectiveness": [float(v) for v in w], "onset_s": 0.0},
+                           "controller": {"kind": "primary-axis"},
+                           # a full-rank set without a yaw-holding hover (a sweep's level-spinning sets) is
+                           # flown in no-yaw mode: the allocator then maps (F_z, L, M) only
+                           "modes": {"select": "trim"}}, source=f"built-in {name}")
 
 
 def builtin_scenario(name: str) -> Scenario:
@@ -44,6 +69,8 @@ def builtin_scenario(name: str) -> Scenario:
     if name not in builtin_names():
         raise ConfigError(f"unknown scenario {name!r}; built-ins: {', '.join(builtin_names())} (or a .toml file)",
                           field="scenario", value=name)
+    if name in SPIN:
+        return _spin(name)
     sc = parse_scenario(_case(base), source=f"built-in {name}")
     if name.endswith("-jr0"):
         sc = sc.with_(vehicle="storm8-jr0")
@@ -54,7 +81,7 @@ def builtin_scenario(name: str) -> Scenario:
     elif name == "case3-printed":
         sc = sc.with_(geometry="printed")
     elif name == "case4-clip":
-        sc = sc.with_(**{"controller.redistribute": False})
+        sc = sc.with_(**{"allocation.redistribute": False})
     return sc.with_(name=name, description=sc.description + {
         "-paper": " -- paper option (printed structure)", "-literal": " -- E7 read literally (no reference in s)",
         "-printed": " -- printed B_Omega of eq. (7) (E3)",

@@ -34,26 +34,32 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numpy as np
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+import numpy as np
+from pydantic import Field
 
 from ..._numba import kernel
-from ...errors import ConfigError
+from ...errors import ConfigError, DesignError
 from ...plant.vehicle import Vehicle
+from ...scenarios.stage_config import StageConfig
 from .design import PrimaryAxisDesign, primary_axis_lqr
 
 KIND = "primary-axis"
 
 
-class Config(BaseModel):
+#: Fault set the conformance suite (tests/sim/test_conformance.py) hovers this kind on: it is for
+#: yaw-free flight and cannot hold a healthy octorotor's yaw (Case 5's opposite pair of storm8).
+CONFORMANCE_SET = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+
+
+class Config(StageConfig):
     """Parameters of the primary-axis controller (``[controller]`` table, kind ``primary-axis``)."""
 
-    model_config = ConfigDict(extra="forbid")
-
+    kind: Literal["primary-axis"] = "primary-axis"
     effectiveness: list[float] | None = Field(None, description="fault set the design is for (w_i in [0, 1]); "
-                                              "None = take it from build_for")
+                                              "None = the set the run's FDI will report (the oracle's final "
+                                              "report, or the scenario's faults)")
     q_rate: float = Field(1.0, gt=0, description="LQR weight on the p, q deviations [1/(rad/s)^2]")
     q_axis: float = Field(400.0, gt=0, description="LQR weight on the axis error nu_x, nu_y [-]")
     r_moment: float = Field(25.0, gt=0, description="LQR weight on the moment input [1/(N m)^2]")
@@ -101,11 +107,16 @@ class State(NamedTuple):
 
 
 def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> Params:
-    """Params for fault set ``effectiveness`` (n,): the relaxed hover and LQR of :mod:`.design`."""
+    """Params for fault set ``effectiveness`` (n,): the relaxed hover and LQR of :mod:`.design`.
+
+    The engine (:func:`octoftc.sim.engine.prepare`) calls this with the set the run's FDI will
+    report; ``config.effectiveness``, when given, takes precedence."""
     from ...plant.geometry import effectiveness_matrix
     from .design import lqr_about, moment_directions, spin_schedule
 
-    w_true = np.asarray(effectiveness, dtype=float)
+    if config.effectiveness is not None:
+        effectiveness = config.effectiveness
+    w_true = _check_set(np.asarray(effectiveness, dtype=float), vehicle)
     w = rotor_subset(config, vehicle, w_true)
     Bm = effectiveness_matrix(vehicle)
     des = design(config, vehicle, w)
@@ -136,7 +147,7 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
                 dj = lqr_about(vehicle, w, pt, Q, config.r_moment * np.eye(Ej.shape[1]), E=Ej,
                                yaw=config.yaw_state)
                 Kprev, Eprev = dj.K, Ej
-            except ConfigError:
+            except DesignError:
                 pass  # not stabilisable (a pair at rest): keep the next point's gain
         m = Kprev.shape[0]
         K[j, :m, :ns] = Kprev
@@ -187,10 +198,23 @@ def build(config: Config, vehicle: Vehicle, dt: float, B) -> Params:
         raise ConfigError("controller kind primary-axis needs the fault set it is designed for: set "
                           "controller.effectiveness (or call build_for with the reported set)",
                           field="controller.effectiveness", value=None)
-    if len(config.effectiveness) != vehicle.n_rotors:
-        raise ConfigError(f"controller.effectiveness has {len(config.effectiveness)} entries, the vehicle "
-                          f"{vehicle.n_rotors} rotors", field="controller.effectiveness", value=config.effectiveness)
     return build_for(config, vehicle, dt, B, config.effectiveness)
+
+
+def _check_set(w: np.ndarray, vehicle: Vehicle) -> np.ndarray:
+    if w.shape != (vehicle.n_rotors,) or np.any(~np.isfinite(w) | (w < 0) | (w > 1)):
+        raise ConfigError(f"field 'controller.effectiveness' = {w.tolist()!r}: must list {vehicle.n_rotors} values "
+                          "in [0, 1] (one per rotor)", field="controller.effectiveness", value=w.tolist())
+    return w
+
+
+def inactive_params(vehicle: Vehicle) -> Params:
+    """A Params record of the right shapes with zero gains, for a composite kind (``auto``) whose
+    flag says it is never flown (no design exists for the set)."""
+    n = vehicle.n_rotors
+    z = np.zeros
+    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), z((2, 2, 5)), z((2, 2, 2)), z((2, 5)),
+                  z((2, 2)), 0.0, z(3), 0.0, 0.0, 0.0, 1.0, 0.0, -0.5, z(n), z(n))
 
 
 def init_state(params: Params) -> State:

@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ...errors import ConfigError, ShapeError
+from ...errors import ConfigError, DesignError, ShapeError
 from ...plant.dynamics import N_STATES, plant_params, rigid_body_derivative, rotor_forces
 from ...plant.equilibria import RelaxedHover, relaxed_hovers
 from ...plant.geometry import effectiveness_matrix
@@ -134,7 +134,7 @@ def primary_axis_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHo
     B[0:2] = Bpq @ E
     if not yaw:
         return A, B, E
-    from ..allocation import weighted_pinv
+    from ...allocation.matrices import weighted_pinv
 
     def rates3(x, uu):
         f = np.zeros(5)
@@ -255,7 +255,7 @@ def primary_axis_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: Rel
 
     Raises
     ------
-    ConfigError if no relaxed hover exists, or if (A, B) is not stabilisable.
+    DesignError (a ConfigError) if no relaxed hover exists, or if (A, B) is not stabilisable.
     """
     from scipy.linalg import solve_continuous_are
 
@@ -276,7 +276,7 @@ def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry
     ns = A.shape[0]
     m = B.shape[1]
     if m == 0:
-        raise ConfigError("the healthy rotors make no moment at constant thrust: the primary axis cannot be "
+        raise DesignError("the healthy rotors make no moment at constant thrust: the primary axis cannot be "
                           "controlled", field="effectiveness", value=w.tolist())
     Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01][:ns]) if Q is None else np.asarray(Q, dtype=float)
     R = 25.0 * np.eye(m) if R is None else np.atleast_2d(np.asarray(R, dtype=float))
@@ -287,7 +287,7 @@ def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry
     try:
         S = solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise ConfigError(f"no stabilising LQR for this fault set ({exc}); controllability rank "
+        raise DesignError(f"no stabilising LQR for this fault set ({exc}); controllability rank "
                           f"{controllability_rank(A, B)} of 4", field="effectiveness", value=w.tolist()) from None
     K = np.linalg.solve(R, B.T @ S)
     poles = np.linalg.eigvals(A - B @ K)
@@ -306,5 +306,5 @@ def select_hover(vehicle: Vehicle, w, geometry: str = "ring", speed_min_fraction
         hov = relaxed_hovers(vehicle, w, u_max, geometry, speed_min_fraction=frac, allocation=alloc)
         if hov:
             return hov[0]
-    raise ConfigError(f"no relaxed hover exists for effectiveness {np.asarray(w).tolist()} (octoftc trim)",
+    raise DesignError(f"no relaxed hover exists for effectiveness {np.asarray(w).tolist()} (octoftc trim)",
                       field="effectiveness", value=np.asarray(w).tolist())

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..._numba import kernel
-from ...control.allocation import weighted_pinv
+from ...allocation.matrices import weighted_pinv
 from ...plant.dynamics import N_STATES, plant_params, rk4_step, rk4_work
 from ...plant.geometry import effectiveness_matrix
 from ...plant.vehicle import Vehicle
