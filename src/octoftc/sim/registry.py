@@ -32,6 +32,9 @@ CONTROLLERS = {
 }
 FDI_KINDS = {
     "oracle": "octoftc.estimation.oracle",
+    "kalman": "octoftc.estimation.kalman",
+    "smo": "octoftc.estimation.smo",
+    "thrust-balance": "octoftc.estimation.thrust_balance",
 }
 ALLOCATORS = {
     "joint": "octoftc.allocation.pinv:joint",
@@ -72,6 +75,8 @@ def parse_stage(stage: str, data) -> object:
     from ..errors import format_pydantic_error
 
     if isinstance(data, BaseModel):
+        if type(data) is kind_config_class(stage, data.kind):
+            return data
         data = data.model_dump()
     if not isinstance(data, dict):
         raise ConfigError(f"field '{stage}' = {data!r}: must be a table", field=stage, value=data)
