@@ -45,15 +45,21 @@ SPIN = {
 }
 
 
+#: The primary-axis controller and the allocator over the rotors of the least-|N| level yaw-free
+#: trim (controller.rotors = "trim", allocation.kind = "trim-subset"); a base for sweeps.
+SPIN_TRIM = {"case4-spin-trim": ("storm8", TABLE4["case4"][1], "Case 4 set, primary-axis over the rotors of the "
+                                 "least-|N| level yaw-free trim (rotors = trim, allocation trim-subset)")}
+
+
 def builtin_names() -> list[str]:
     names = []
     for c in TABLE4:
         names += [c, f"{c}-paper"]
-    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN]
+    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM]
 
 
-def _spin(name: str) -> Scenario:
-    vehicle, w, desc = SPIN[name]
+def _spin(name: str, table: dict = SPIN) -> Scenario:
+    vehicle, w, desc = table[name]
     return parse_scenario({"name": name, "description": desc, "vehicle": vehicle,
                            "faults": {"effectiveness": [float(v) for v in w], "onset_s": 0.0},
                            "controller": {"kind": "primary-axis"},
@@ -71,6 +77,9 @@ def builtin_scenario(name: str) -> Scenario:
                           field="scenario", value=name)
     if name in SPIN:
         return _spin(name)
+    if name in SPIN_TRIM:
+        sc = _spin(name, SPIN_TRIM)
+        return sc.with_(**{"controller.rotors": "trim", "allocation": {"kind": "trim-subset"}})
     sc = parse_scenario(_case(base), source=f"built-in {name}")
     if name.endswith("-jr0"):
         sc = sc.with_(vehicle="storm8-jr0")

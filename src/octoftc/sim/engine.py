@@ -142,7 +142,10 @@ def prepare(sc: Scenario) -> Prepared:
         fp = fm.build(sc.fdi, veh, sc.dt_s, B, faults=F, mode_hint=_mode_hint(sc, veh, B, F))
     else:
         fp = fm.build(sc.fdi, veh, sc.dt_s, B)
-    ap = am.build(sc.allocation, veh, sc.dt_s, B)
+    if hasattr(am, "build_for"):  # an allocator laid out for the fault set it will fly (trim-subset)
+        ap = am.build_for(sc.allocation, veh, sc.dt_s, B, expected_effectiveness(sc, F))
+    else:
+        ap = am.build(sc.allocation, veh, sc.dt_s, B)
     n_channels = len(R.log_channels(n))
     check_log_budget(sc, n_channels)
     n_log = log_rows(n_total, sc.log_every)

@@ -41,6 +41,7 @@ ALLOCATORS = {
     "blocks": "octoftc.allocation.pinv:blocks",
     "seqdesat": "octoftc.allocation.seqdesat",
     "wls": "octoftc.allocation.wls",
+    "trim-subset": "octoftc.allocation.trim_subset",
 }
 STAGES = {"controller": CONTROLLERS, "fdi": FDI_KINDS, "allocation": ALLOCATORS}
 

@@ -161,20 +161,15 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
 
 def rotor_subset(config: Config, vehicle: Vehicle, w) -> np.ndarray:
     """The effectiveness the design and the allocator use: ``w`` itself, or with ``rotors = "trim"``
-    only the rotors that run (> 1 rpm) in the least-|N| level yaw-free trim (if one exists and
-    leaves at least two rotors)."""
+    only the rotors that run (> 1 rpm) in the least-|N| level yaw-free trim (if no yaw-holding
+    level hover exists, a level yaw-free trim does and it leaves at least two rotors):
+    :func:`octoftc.allocation.trim_subset.subset_mask`, the allocator kind ``trim-subset``'s rule."""
     w = np.asarray(w, dtype=float)
     if config.rotors == "all":
         return w
-    from ...plant.equilibria import level_spinning_hover
+    from ...allocation.trim_subset import subset_mask
 
-    s = level_spinning_hover(vehicle, w)
-    if s is None:
-        return w
-    used = s.rotor_speed_rpm > 1.0
-    if int(used.sum()) < 2:
-        return w
-    return w * used
+    return w * subset_mask(vehicle, w)  # the same rule as the trim-subset allocator
 
 
 def design(config: Config, vehicle: Vehicle, effectiveness) -> PrimaryAxisDesign:

@@ -1,0 +1,117 @@
+"""Allocator kind ``trim-subset``: the ``joint`` allocator over the rotors that run in the
+least-|N| level yaw-free trim of the run's fault set (the primary-axis controller's
+``rotors = "trim"``, docs/spinning.md).
+
+For a set with a level hover only while spinning (class ``level-spinning``), e.g. {4,5,6,7,8}
+or {1,2,3,5}, the least-|N| level trim (:func:`octoftc.plant.equilibria.level_spinning_hover`)
+runs an opposite pair; allocating over every healthy rotor instead puts the spin-up's operating
+points outside the pseudo-inverse's range. This kind allocates over that subset only:
+
+* before the flight (``build_for``, called by the engine with the set the FDI will report) it
+  finds the subset (``mask``, 1 = used); for a set with a yaw-holding level hover, or without
+  any level yaw-free trim, the mask is all ones and the kind is the ``joint`` allocator;
+* in flight, whenever the report's version changes and its healthy rotors are the designed set,
+  it re-decides the mode and the kept axis (D8, D9) for the masked effectiveness and hands the
+  ``joint`` step a report of the subset; any other report passes unchanged.
+
+Use it with ``controller.kind = "primary-axis"`` and ``controller.rotors = "trim"`` (the design
+for the same subset).
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import numpy as np
+from pydantic import Field
+
+from .._numba import inline_kernel, kernel
+from ..scenarios.stage_config import StageConfig
+from ..sim.contracts import Report, new_report
+from . import pinv
+from .modes import decide_mode
+
+
+class Config(StageConfig):
+    """``[allocation] kind = "trim-subset"``: ``joint`` over the rotors of the least-|N| level yaw-free trim."""
+
+    kind: Literal["trim-subset"] = "trim-subset"
+    redistribute: bool = Field(True, description="re-allocate when a rotor command falls below zero (as joint)")
+
+
+class Params(NamedTuple):
+    joint: pinv.Params
+    mask: np.ndarray  # (n,) 1.0 = the rotor is allocated when the report is the designed set
+    healthy: np.ndarray  # (n,) 1.0 where the designed set is healthy
+    pair_axis: bool
+
+
+class State(NamedTuple):
+    joint: pinv.State
+    rep: Report  # the report handed to the joint step
+    seen: np.ndarray  # (1,) int64: the outer report version last copied
+
+
+def subset_mask(vehicle, w) -> np.ndarray:
+    """(n,) 1.0 for the rotors of the least-|N| level yaw-free trim of ``w`` (> 1 rpm); all ones
+    if ``w`` has a level hover that holds yaw, no level yaw-free trim, or fewer than two rotors
+    would remain."""
+    from ..plant.equilibria import level_spinning_hover
+    from ..plant.geometry import effectiveness_matrix, hover_trim
+
+    w = np.asarray(w, dtype=float)
+    ones = np.ones(w.shape[0])
+    B = effectiveness_matrix(vehicle)
+    if hover_trim(B, vehicle.weight_N, w, (0, 1, 2, 3), vehicle.rotor_speed_sq_max)[0]:
+        return ones
+    s = level_spinning_hover(vehicle, w)
+    if s is None:
+        return ones
+    used = (s.rotor_speed_rpm > 1.0) & (w > 0)
+    return used.astype(float) if int(used.sum()) >= 2 else ones
+
+
+def build_for(config: Config, vehicle, dt: float, B, effectiveness) -> Params:
+    jc = pinv.JointConfig(redistribute=config.redistribute)
+    w = np.asarray(effectiveness, dtype=float)
+    return Params(pinv.build(jc, vehicle, dt, B), subset_mask(vehicle, w), (w > 0).astype(float), True)
+
+
+def build(config: Config, vehicle, dt: float, B) -> Params:
+    """Without the run's faults: the healthy set (the mask is all ones: the joint allocator)."""
+    return build_for(config, vehicle, dt, B, np.ones(np.asarray(B).shape[1]))
+
+
+def init_state(params: Params) -> State:
+    n = params.mask.shape[0]
+    return State(pinv.init_state(params.joint), new_report(n), np.full(1, -1, np.int64))
+
+
+@kernel
+def reset(params, state):
+    pinv.reset(params.joint, state.joint)
+    state.seen[0] = -1
+
+
+@inline_kernel
+def step(params, state, report, cout, u_max, u_out, clip_count):
+    rep = state.rep
+    if report.version[0] != state.seen[0]:
+        n = params.mask.shape[0]
+        designed = True
+        for i in range(n):
+            if (report.w[i] > 0.0) != (params.healthy[i] > 0.0):
+                designed = False
+        for i in range(n):
+            rep.w[i] = report.w[i] * params.mask[i] if designed else report.w[i]
+            rep.w_hat[i] = report.w_hat[i]
+        if designed:
+            jp = params.joint
+            rep.mode[0] = decide_mode(jp.B, rep.w, jp.Ixx, jp.Iyy, params.pair_axis, -1, rep.axis)
+        else:
+            rep.mode[0] = report.mode[0]
+            rep.axis[0] = report.axis[0]
+            rep.axis[1] = report.axis[1]
+        rep.version[0] = report.version[0]
+        state.seen[0] = report.version[0]
+    return pinv.step(params.joint, state.joint, rep, cout, u_max, u_out, clip_count)
