@@ -120,3 +120,34 @@ def test_spin_builtins_are_primary_axis_with_wind_and_noise():
         sc = builtin_scenario(name)
         assert sc.controller.kind == "primary-axis" and sc.wind.enabled and sc.noise.enabled
         assert sc.duration_s == 65.0
+
+
+def test_trim_subset_flies_a_full_rank_level_spinning_set_from_the_fault():
+    """{4,5,6,7,8}: full rank, no yaw-holding hover; its least-|N| level yaw-free trim runs the
+    pair {4, 8}. controller.rotors = "trim" with the trim-subset allocator spins up on the pair
+    (rotors 5, 6, 7 get no command) and holds the point; the kind is joint where no subset applies."""
+    from octoftc.allocation.trim_subset import subset_mask
+    from octoftc.plant.vehicle import load_vehicle
+
+    w = [0.0, 0, 0, 1, 1, 1, 1, 1]
+    assert subset_mask(load_vehicle("storm8"), w).tolist() == [0, 0, 0, 1, 0, 0, 0, 1]
+    assert subset_mask(load_vehicle("storm8"), [1.0] * 8).tolist() == [1.0] * 8
+    res = simulate(hover("case4-spin-trim", **{"faults.effectiveness": w}))
+    assert res.completed, res.failure
+    m = res.metrics
+    assert m["position_max_error_m"] < 0.15 and m["tilt_rms_deg"] < 5.0
+    assert 900.0 < spin_rate_dps(res) < 1300.0
+    assert np.all(np.asarray(m["rotor_speed_max_rpm"])[[4, 5, 6]] == 0.0)
+
+
+def test_reproduce_report_has_the_spin_section():
+    from octoftc.analysis.report import spin_section
+
+    good = simulate(hover("quadx-1lost")).metrics
+    bad = simulate(hover("quadx-1lost", **{"controller": {"kind": "smc"}})).metrics  # the SMC cannot fly it
+    assert not bad["completed"]
+    text = "\n".join(spin_section({"quadx-1lost": good, "quadx-2opp": bad}))
+    row_good = next(r for r in text.splitlines() if r.startswith("| quadx-1lost"))
+    row_bad = next(r for r in text.splitlines() if r.startswith("| quadx-2opp"))
+    assert row_good.endswith("| met |") and "quad-x, [1, 2, 3]" in row_good
+    assert row_bad.endswith("**not met** |") and "| no (" in row_bad

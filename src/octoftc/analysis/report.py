@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scenarios.builtin import SPIN, builtin_scenario
+from ..scenarios.builtin import AUTO, SPIN, builtin_scenario
 from ..sim.engine import simulate
 from .io import write_run
 from .metrics import log_stats
@@ -127,7 +127,7 @@ def reproduce(out_dir: Path, progress=None, seeds: int = 5, plots: bool = True) 
     """Fly every reproduction run, write each into ``out_dir/<name>/`` and ``out_dir/report.md``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = CASES + [f"{c}-paper" for c in CASES] + DEMOS + list(SPIN)
+    names = CASES + [f"{c}-paper" for c in CASES] + DEMOS + list(SPIN) + list(AUTO)
     metrics, stats = {}, {}
     t0 = time.perf_counter()
     for i, name in enumerate(names):
@@ -272,7 +272,7 @@ def render_report(metrics: dict, stats: dict, seed_table: dict, wall: float) -> 
 def spin_section(metrics: dict) -> list[str]:
     """The yaw-free flights of the primary-axis controller (``SPIN`` built-ins, docs/spinning.md):
     target position RMS <= 0.15 m and tilt RMS <= 5 deg after the climb."""
-    names = [n for n in SPIN if n in metrics]
+    names = [n for n in (*SPIN, *AUTO) if n in metrics]
     if not names:
         return []
     L = ["\n## Yaw given up: the primary-axis controller (docs/spinning.md)\n",
@@ -282,10 +282,12 @@ def spin_section(metrics: dict) -> list[str]:
         m = metrics[name]
         ok = m["completed"] and m["position_rms_error_m"] <= 0.15 and m["tilt_rms_deg"] <= 5.0
         fail = "" if m["completed"] else f" ({m['failure']['reason']} at {m['failure']['time_s']:.2f} s)"
-        L.append(f"| {name} | {SPIN[name][0]}, {m['healthy_rotors']} | {'yes' if m['completed'] else 'no' + fail} | "
+        L.append(f"| {name} | {(SPIN.get(name) or AUTO[name])[0]}, {m['healthy_rotors']} | {'yes' if m['completed'] else 'no' + fail} | "
                  f"{_fmt(m['position_rms_error_m'])} | {_fmt(m['tilt_rms_deg'])} | {_fmt(m['tilt_max_deg'])} | "
                  f"{_fmt(m['yaw_rate_mean_dps'])} | {'met' if ok else '**not met**'} |")
-    L.append("\nAfter the climb (t >= 10 s); the tilt is the body tilt, which includes the relaxed hover's own tilt.")
+    L.append("\nAfter the climb (t >= 10 s); the tilt is the body tilt, which includes the relaxed hover's own tilt. "
+             "`case4-auto-seq`: controller `auto`, rotors 1, 2, 5, 6, 3 fail at 20-40 s (the SMC flies until the "
+             "report leaves full mode at 40 s).")
     return L
 
 

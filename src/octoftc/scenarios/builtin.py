@@ -51,11 +51,18 @@ SPIN_TRIM = {"case4-spin-trim": ("storm8", TABLE4["case4"][1], "Case 4 set, prim
                                  "least-|N| level yaw-free trim (rotors = trim, allocation trim-subset)")}
 
 
+#: The in-flight switch (controller kind auto): rotors 1, 2, 5, 6, 3 fail at 20, 25, 30, 35, 40 s and
+#: leave Case 4's set; the SMC flies the level intermediate sets, the primary-axis controller the last.
+AUTO = {"case4-auto-seq": ("storm8-jr1e-4", ((1, 20.0), (2, 25.0), (5, 30.0), (6, 35.0), (3, 40.0)),
+                           "Case 4's set reached by sequential failures at J_r = 1e-4, controller auto (smc -> "
+                           "primary-axis in flight)")}
+
+
 def builtin_names() -> list[str]:
     names = []
     for c in TABLE4:
         names += [c, f"{c}-paper"]
-    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM]
+    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *AUTO]
 
 
 def _spin(name: str, table: dict = SPIN) -> Scenario:
@@ -77,6 +84,11 @@ def builtin_scenario(name: str) -> Scenario:
                           field="scenario", value=name)
     if name in SPIN:
         return _spin(name)
+    if name in AUTO:
+        vehicle, events, desc = AUTO[name]
+        return parse_scenario({"name": name, "description": desc, "vehicle": vehicle, "controller": {"kind": "auto"},
+                               "faults": {"events": [{"rotor": r, "onset_s": t, "effectiveness": 0.0}
+                                                     for r, t in events]}}, source=f"built-in {name}")
     if name in SPIN_TRIM:
         sc = _spin(name, SPIN_TRIM)
         return sc.with_(**{"controller.rotors": "trim", "allocation": {"kind": "trim-subset"}})
