@@ -26,8 +26,10 @@ def test_short_run_of_every_case_stays_bounded(name):
     res = simulate(builtin_scenario(name).with_(duration_s=4.0))
     assert res.completed, res.failure
     tilt = np.degrees(np.arccos(np.cos(res.channel("phi")) * np.cos(res.channel("theta"))))
-    # the paper option of Case 4 (blocks, printed weighting) tilts up to about 20 deg while it spins up
-    assert tilt.max() < (30.0 if name.endswith("-paper") else 15.0)
+    # the paper option of Case 4 (blocks, printed weighting) tilts up to about 20 deg while it spins up, and
+    # quad-x with one rotor lost spins up from level under the primary-axis controller through a transient
+    # tilt of 28.6 deg at 2.2 s (docs/spinning.md, section 5)
+    assert tilt.max() < (35.0 if name == "quadx-1lost" else 30.0 if name.endswith("-paper") else 15.0)
     assert np.all(np.isfinite(res.log))
 
 
