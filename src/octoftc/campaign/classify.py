@@ -51,6 +51,8 @@ PREDICTIONS = ("hover", "spin-only", "no-hover")
 #: Multi-starts of the relaxed search in the classification (16 give the same least tilt as 64 on
 #: all 64 storm8 sets that need a relaxed hover; docs/spinning.md).
 CLASSIFY_STARTS = 16
+#: Decimals of relaxed_tilt_deg [deg] and relaxed_spin_dps [deg/s] in the classification.
+RELAXED_DECIMALS = (6, 3)
 __all__ = ["Classification", "classify", "classify_cached", "classify_scenario", "classify_mask",
            "PREDICTIONS", "HOVER_CLASSES"]
 
@@ -86,7 +88,9 @@ def _hover_class(vehicle: Vehicle | None, geometry: str, w, u_max: float, f4: bo
         return "level-spinning", 0.0, math.degrees(a.spinning.yaw_rate_radps)
     h = a.best_relaxed
     if h is not None:
-        return "relaxed", h.tilt_deg, h.spin_dps
+        # the SLSQP search's last digits depend on the BLAS thread count (workers run single-threaded,
+        # a caller may not: 4e-12 deg, 1e-6 deg/s seen): rounded so that sweep rows are bitwise alike
+        return "relaxed", round(h.tilt_deg, RELAXED_DECIMALS[0]), round(h.spin_dps, RELAXED_DECIMALS[1])
     return "none", math.nan, math.nan
 
 
