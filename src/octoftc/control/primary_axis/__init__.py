@@ -17,16 +17,19 @@ Per step:
    nu_x - n_x, nu_y - n_y);
 4. thrust from n_z:  the thrust's component along n_des carries m |f|:  F_z = m |f| / nu_z
    (nu_z < 0), limited by nu_z <= -cos(axis_error_max) ;
-5. out.wrench = (F_z, L, M, 0): **yaw is free**. The allocator must map (F_z, L, M) only, e.g. the
-   joint allocator in no-yaw / roll-only mode (weighted pseudo-inverse of the healthy columns),
-   whatever the rank mode of the report; ``out.priority`` = (1, 1, 1, 0).
+5. out.wrench = (F_z, L, M, 0): **yaw is free**. The allocator must map (F_z, L, M) only: in the
+   loop, the joint allocator in no-yaw / roll-only mode (weighted pseudo-inverse of the healthy
+   columns); a full-rank set reaches no-yaw mode with ``modes.select = "trim"``, and with
+   ``rotors = "trim"`` the ``trim-subset`` allocator maps over the same subset; ``out.priority`` =
+   (1, 1, 1, 0).
 
 out.att_d = (phi_d, theta_d, psi) is the roll/pitch at which a level-hover vehicle at the present
 heading would point its body up along n_des (eq. 94-95 convention, for the log only); out.diag =
 (nu_x - n_x, nu_y - n_y, e_x, e_y, e_z) (axis error, position error [m]).
 
-The design is for one fault set (``Config.effectiveness``, or ``build_for(..., w)``): the
-equilibrium and the gain depend on it. The report is not read by the kernel.
+The design is for one fault set (``Config.effectiveness``, or ``build_for(..., w)``, which the
+engine calls with the set the run's FDI will report): the equilibrium and the gain depend on it.
+The report is not read by the kernel. No design for the set: :class:`octoftc.errors.DesignError`.
 """
 
 from __future__ import annotations
