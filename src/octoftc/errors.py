@@ -25,6 +25,12 @@ class ConfigError(OctoftcError, ValueError):
         self.value = value
 
 
+class DesignError(ConfigError):
+    """No controller design exists for this fault set (no equilibrium to fly about, or no
+    stabilising gain): a property of the set, not a typo. A sweep records such a run with
+    outcome ``no-design`` instead of stopping."""
+
+
 class OutputError(OctoftcError, OSError):
     """An output (results folder, file) could not be written; the message names the path.
 

@@ -24,10 +24,18 @@ PAIRS = {"px4": "seqdesat", "indi": "wls"}
 CONTROLLER_FOR_ALLOCATOR = {"blocks": "smc", "joint": "smc", "seqdesat": "px4", "wls": "indi"}
 
 
+def conformance_set(c):
+    """The fault set a controller kind is flown on: healthy, unless the kind module names the
+    set it is meant for (``CONFORMANCE_SET``; e.g. primary-axis, for yaw-free flight)."""
+    w = getattr(registry.kind_module("controller", c), "CONFORMANCE_SET", None)
+    return {} if w is None else {"faults.effectiveness": [float(v) for v in w], "faults.onset_s": 0.0}
+
+
 def combos():
     out = []
     for c in registry.CONTROLLERS:
-        out.append(("controller", c, {"controller": {"kind": c}, "allocation": {"kind": PAIRS.get(c, "joint")}}))
+        out.append(("controller", c, {"controller": {"kind": c}, "allocation": {"kind": PAIRS.get(c, "joint")},
+                                      **conformance_set(c)}))
     for a in registry.ALLOCATORS:
         c = CONTROLLER_FOR_ALLOCATOR.get(a, "smc")
         out.append(("allocation", a, {"controller": {"kind": c}, "allocation": {"kind": a}}))

@@ -11,6 +11,7 @@ import math
 import os
 from functools import lru_cache
 
+from ..errors import DesignError
 from ..sim.records import METRIC_NAMES
 
 #: Columns that depend on the machine's load, not on the run (excluded from equivalence).
@@ -53,9 +54,7 @@ def result_row(spec, run, res, cls) -> dict:
         "duration_s": sc.duration_s, "dt_s": sc.dt_s, "fdi_delay_s": getattr(sc.fdi, "delay_s", 0.0),
         "controller": sc.controller.kind, "fdi": sc.fdi.kind, "allocation": sc.allocation.kind, "wind": sc.wind.enabled,
         "noise": sc.noise.enabled,
-        "mode_predicted": cls.mode, "hover_feasible": cls.hover_feasible, "hover_full": cls.hover_full,
-        "hover_level": cls.hover_level, "predicted": cls.predicted, "classification_reason": cls.reason,
-        "trim_max_rpm": _num(cls.trim_max_rpm), "trim_residual": _num(cls.trim_residual),
+        **_class_cols(cls),
         "completed": bool(m["completed"]), "outcome": "survived" if m["completed"] else "diverged",
         "failure_time_s": fail.get("time_s"), "failure_reason": fail.get("reason"),
         "failure_value": _num(fail.get("value")), "failure_unit": fail.get("unit"),
@@ -86,6 +85,42 @@ def run_chunk(spec_json: str, indices: list[int]) -> list[dict]:
         run = spec.runs[i]
         sc = spec.scenario_for(run)
         cls = classify_scenario(sc)  # before the flight: from the geometry alone
-        res = simulate(sc)
+        try:
+            res = simulate(sc)
+        except DesignError as exc:  # the controller kind has no design for this set: not flown
+            rows.append(no_design_row(spec, run, sc, cls, exc))
+            continue
         rows.append(result_row(spec, run, res, cls))
     return rows
+
+
+def no_design_row(spec, run, sc, cls, exc) -> dict:
+    """The row of a run that was not flown because its controller has no design for the set
+    (:class:`octoftc.errors.DesignError`, e.g. primary-axis on a set without a relaxed hover):
+    outcome ``no-design``, not completed, the reason in ``failure_reason``, no metrics."""
+    row = {
+        "run_index": run.index, "run_id": run.run_id, "set": run.label, "mask": run.mask,
+        "n_healthy": run.mask.count("1"), "effectiveness_level": run.level, "effectiveness": list(run.w),
+        "onset_s": run.onset_s, "seed_index": run.seed_index, "seed": run.seed, "scenario": spec.scenario,
+        "duration_s": sc.duration_s, "dt_s": sc.dt_s, "fdi_delay_s": getattr(sc.fdi, "delay_s", 0.0),
+        "controller": sc.controller.kind, "fdi": sc.fdi.kind, "allocation": sc.allocation.kind, "wind": sc.wind.enabled,
+        "noise": sc.noise.enabled, **_class_cols(cls),
+        "completed": False, "outcome": "no-design", "failure_time_s": 0.0, "failure_reason": f"no design: {exc}",
+        "failure_value": None, "failure_unit": None, "failure_state": None, "mode": cls.mode,
+        "healthy_rotors": [i + 1 for i, c in enumerate(run.mask) if c == "1"],
+    }
+    for k in METRIC_NAMES:
+        row[k] = None
+    row["steps"] = 0  # not flown
+    row["tilt_largest_deg"] = None
+    row["wall_time_s"] = 0.0
+    row["worker"] = os.getpid()
+    return row
+
+
+def _class_cols(cls) -> dict:
+    return {"mode_predicted": cls.mode, "hover_feasible": cls.hover_feasible, "hover_full": cls.hover_full,
+            "hover_level": cls.hover_level, "predicted": cls.predicted, "classification_reason": cls.reason,
+            "trim_max_rpm": _num(cls.trim_max_rpm), "trim_residual": _num(cls.trim_residual),
+            "hover_class": cls.hover_class, "relaxed_tilt_deg": _num(cls.relaxed_tilt_deg),
+            "relaxed_spin_dps": _num(cls.relaxed_spin_dps)}

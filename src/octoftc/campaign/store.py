@@ -49,6 +49,7 @@ SCHEMA = pa.schema([
     ("wind", b), ("wind_preset", s), ("noise", b),
     ("mode_predicted", s), ("hover_feasible", b), ("hover_full", b), ("hover_level", b), ("predicted", s),
     ("classification_reason", s), ("trim_max_rpm", f64), ("trim_residual", f64),
+    ("hover_class", s), ("relaxed_tilt_deg", f64), ("relaxed_spin_dps", f64),
     ("completed", b), ("outcome", s), ("failure_time_s", f64), ("failure_reason", s), ("failure_value", f64),
     ("failure_unit", s), ("failure_state", s), ("mode", s), ("healthy_rotors", pa.list_(i64)),
     *[(m.key, _ARROW[m.arrow]) for m in METRICS],

@@ -3,7 +3,8 @@
 ``case1-literal`` (E7 read literally), ``case3-printed`` (the printed B of eq. 7, E3) and
 ``case4-clip`` (Case 4 with plain clipping instead of redistribution at the zero-speed bound),
 ``case5-paper-jr0`` and ``case5-jr0`` (Case 5 on a vehicle with J_r = 0, where the printed
-two-rotor law wobbles, D9).
+two-rotor law wobbles, D9), and the yaw-free flights of the primary-axis controller
+(:data:`SPIN`: ``case4-spin``, ``case5-spin``, their J_r variants, ``quadx-1lost``, ``quadx-2opp``).
 """
 
 from __future__ import annotations
@@ -30,11 +31,48 @@ def _case(name: str) -> dict:
             "faults": {"effectiveness": [float(v) for v in w], "onset_s": 0.0}}
 
 
+#: Yaw-free flight with the primary-axis controller (docs/spinning.md): name -> (vehicle,
+#: effectiveness, description). Wind (paper-indoor) and noise on, the paper's 65-s manoeuvre.
+SPIN = {
+    "case4-spin": ("storm8", TABLE4["case4"][1], "Case 4 set {4,7,8}, primary-axis controller (yaw given up)"),
+    "case5-spin": ("storm8", TABLE4["case5"][1], "Case 5 set {1,5}, primary-axis controller (yaw given up)"),
+    "case4-jr1e-4-spin": ("storm8-jr1e-4", TABLE4["case4"][1], "Case 4 set, J_r = 1e-4 kg m^2, primary-axis"),
+    "case4-jr2e-4-spin": ("storm8-jr2e-4", TABLE4["case4"][1], "Case 4 set, J_r = 2e-4 kg m^2, primary-axis"),
+    "case5-jr1e-4-spin": ("storm8-jr1e-4", TABLE4["case5"][1], "Case 5 set, J_r = 1e-4 kg m^2, primary-axis"),
+    "case5-jr2e-4-spin": ("storm8-jr2e-4", TABLE4["case5"][1], "Case 5 set, J_r = 2e-4 kg m^2, primary-axis"),
+    "quadx-1lost": ("quad-x", [1, 1, 1, 0], "quad-x with rotor 4 lost, primary-axis controller (yaw given up)"),
+    "quadx-2opp": ("quad-x", [1, 0, 1, 0], "quad-x with the opposite rotors 2 and 4 lost, primary-axis controller"),
+}
+
+
+#: The primary-axis controller and the allocator over the rotors of the least-|N| level yaw-free
+#: trim (controller.rotors = "trim", allocation.kind = "trim-subset"); a base for sweeps.
+SPIN_TRIM = {"case4-spin-trim": ("storm8", TABLE4["case4"][1], "Case 4 set, primary-axis over the rotors of the "
+                                 "least-|N| level yaw-free trim (rotors = trim, allocation trim-subset)")}
+
+
+#: The in-flight switch (controller kind auto): rotors 1, 2, 5, 6, 3 fail at 20, 25, 30, 35, 40 s and
+#: leave Case 4's set; the SMC flies the level intermediate sets, the primary-axis controller the last.
+AUTO = {"case4-auto-seq": ("storm8-jr1e-4", ((1, 20.0), (2, 25.0), (5, 30.0), (6, 35.0), (3, 40.0)),
+                           "Case 4's set reached by sequential failures at J_r = 1e-4, controller auto (smc -> "
+                           "primary-axis in flight)")}
+
+
 def builtin_names() -> list[str]:
     names = []
     for c in TABLE4:
         names += [c, f"{c}-paper"]
-    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0"]
+    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *AUTO]
+
+
+def _spin(name: str, table: dict = SPIN) -> Scenario:
+    vehicle, w, desc = table[name]
+    return parse_scenario({"name": name, "description": desc, "vehicle": vehicle,
+                           "faults": {"effectiveness": [float(v) for v in w], "onset_s": 0.0},
+                           "controller": {"kind": "primary-axis"},
+                           # a full-rank set without a yaw-holding hover (a sweep's level-spinning sets) is
+                           # flown in no-yaw mode: the allocator then maps (F_z, L, M) only
+                           "modes": {"select": "trim"}}, source=f"built-in {name}")
 
 
 def builtin_scenario(name: str) -> Scenario:
@@ -44,6 +82,16 @@ def builtin_scenario(name: str) -> Scenario:
     if name not in builtin_names():
         raise ConfigError(f"unknown scenario {name!r}; built-ins: {', '.join(builtin_names())} (or a .toml file)",
                           field="scenario", value=name)
+    if name in SPIN:
+        return _spin(name)
+    if name in AUTO:
+        vehicle, events, desc = AUTO[name]
+        return parse_scenario({"name": name, "description": desc, "vehicle": vehicle, "controller": {"kind": "auto"},
+                               "faults": {"events": [{"rotor": r, "onset_s": t, "effectiveness": 0.0}
+                                                     for r, t in events]}}, source=f"built-in {name}")
+    if name in SPIN_TRIM:
+        sc = _spin(name, SPIN_TRIM)
+        return sc.with_(**{"controller.rotors": "trim", "allocation": {"kind": "trim-subset"}})
     sc = parse_scenario(_case(base), source=f"built-in {name}")
     if name.endswith("-jr0"):
         sc = sc.with_(vehicle="storm8-jr0")

@@ -73,6 +73,14 @@ def fault_params(sc: Scenario, n: int) -> L.FaultParams:
     return L.FaultParams(onset, w_final, ramp, kind)
 
 
+def expected_effectiveness(sc: Scenario, F: L.FaultParams) -> np.ndarray:
+    """The effectiveness (n,) the run's FDI reports once every fault has developed: the oracle's
+    ``reported_effectiveness`` if set, else the true final values. Controller kinds designed
+    before the flight for one set (``build_for``) are designed for this one."""
+    rep = getattr(sc.fdi, "reported_effectiveness", None)
+    return np.asarray(rep if rep is not None else F.w_final, dtype=float).copy()
+
+
 def _mode_hint(sc: Scenario, veh: Vehicle, B: np.ndarray, F: L.FaultParams):
     """(w, mode) for the trim-aware rule: decided before the flight for the final report."""
     if sc.modes.select != "trim":
@@ -126,12 +134,18 @@ def prepare(sc: Scenario) -> Prepared:
     cm = kind_module("controller", sc.controller.kind)
     fm = kind_module("fdi", sc.fdi.kind)
     am = kind_module("allocation", sc.allocation.kind)
-    cp = cm.build(sc.controller, veh, sc.dt_s, B)
+    if hasattr(cm, "build_for"):  # a kind designed for the fault set it will fly (primary-axis, auto)
+        cp = cm.build_for(sc.controller, veh, sc.dt_s, B, expected_effectiveness(sc, F))
+    else:
+        cp = cm.build(sc.controller, veh, sc.dt_s, B)
     if sc.fdi.kind == "oracle":
         fp = fm.build(sc.fdi, veh, sc.dt_s, B, faults=F, mode_hint=_mode_hint(sc, veh, B, F))
     else:
         fp = fm.build(sc.fdi, veh, sc.dt_s, B)
-    ap = am.build(sc.allocation, veh, sc.dt_s, B)
+    if hasattr(am, "build_for"):  # an allocator laid out for the fault set it will fly (trim-subset)
+        ap = am.build_for(sc.allocation, veh, sc.dt_s, B, expected_effectiveness(sc, F))
+    else:
+        ap = am.build(sc.allocation, veh, sc.dt_s, B)
     n_channels = len(R.log_channels(n))
     check_log_budget(sc, n_channels)
     n_log = log_rows(n_total, sc.log_every)

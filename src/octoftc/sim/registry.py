@@ -28,6 +28,8 @@ CONTROLLERS = {
     "px4": "octoftc.control.px4",
     "indi": "octoftc.control.indi",
     "rates": "octoftc.control.rates",
+    "primary-axis": "octoftc.control.primary_axis",
+    "auto": "octoftc.control.auto",
 }
 FDI_KINDS = {
     "oracle": "octoftc.estimation.oracle",
@@ -40,6 +42,7 @@ ALLOCATORS = {
     "blocks": "octoftc.allocation.pinv:blocks",
     "seqdesat": "octoftc.allocation.seqdesat",
     "wls": "octoftc.allocation.wls",
+    "trim-subset": "octoftc.allocation.trim_subset",
 }
 STAGES = {"controller": CONTROLLERS, "fdi": FDI_KINDS, "allocation": ALLOCATORS}
 

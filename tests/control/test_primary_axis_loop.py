@@ -1,0 +1,153 @@
+"""The primary-axis and auto controller kinds in the project's loop (octoftc.sim.engine.simulate):
+short closed loops of a relaxed set, quad-x with one rotor lost, the in-flight switch, and the
+engine / sweep integration (design for the reported set, DesignError -> no-design row)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from octoftc.errors import ConfigError, DesignError
+from octoftc.scenarios.builtin import SPIN, builtin_scenario
+from octoftc.sim.engine import Simulator, simulate
+
+HOLD = {"trajectory.amplitude_m": 0.0, "trajectory.climb_s": 0.0, "trajectory.z_des_m": 0.0,
+        "trajectory.ramp_s": 0.0}
+
+
+def hover(name, duration_s=8.0, after_s=4.0, **kw):
+    """A built-in, flown as a hover hold at the start point (faults at t = 0, wind and noise on)."""
+    return builtin_scenario(name).with_(duration_s=duration_s, after_s=after_s, **HOLD, **kw)
+
+
+def spin_rate_dps(res):
+    return abs(res.metrics["yaw_rate_mean_dps"])
+
+
+@pytest.mark.parametrize("name", ["case4-jr1e-4-spin", "quadx-1lost"])
+def test_spins_up_from_the_fault_and_holds_position(name):
+    """From a level hover, rotors lost at t = 0: the controller spins up to the relaxed hover
+    (about 1085 deg/s) and holds the point in gusts and noise."""
+    res = simulate(hover(name))
+    assert res.completed, res.failure
+    m = res.metrics
+    assert m["mode"] == "no-yaw"
+    assert 900.0 < spin_rate_dps(res) < 1300.0, m["yaw_rate_mean_dps"]
+    assert m["position_rms_error_m"] < 0.05 and m["position_max_error_m"] < 0.15, m["position_max_error_m"]
+    assert m["tilt_rms_deg"] < 5.0
+
+
+def test_a_relaxed_set_holds_at_its_tilted_hover():
+    """{1, 2, 3}: no level hover at all (class relaxed). Started in the loop at the design's
+    relaxed hover (a relaxed set cannot spin up from a level start, docs/spinning.md), it holds the
+    point for 5 s in gusts and noise, spinning at the hover's rate with its tilt."""
+    from octoftc.campaign.classify import classify_mask
+    from octoftc.control.primary_axis.design import select_hover
+    from octoftc.plant.equilibria import equilibrium_state
+
+    w = [1.0, 1, 1, 0, 0, 0, 0, 0]
+    cls = classify_mask("11100000", vehicle="storm8")
+    assert cls.hover_class == "relaxed" and cls.relaxed_tilt_deg > 5.0
+    sc = builtin_scenario("case4-spin").with_(**{"faults.effectiveness": w}, duration_s=5.0, after_s=1.0, **HOLD)
+    sim = Simulator(sc)
+    h = select_hover(sim.vehicle, np.array(w))
+    assert h.tilt_deg > 5.0
+    sim.context.ls.x[:] = equilibrium_state(h.axis, h.body_rate, h.body_velocity)
+    sim.advance(5000)
+    res = sim.result()
+    assert res.completed, res.failure
+    m = res.metrics
+    assert m["position_max_error_m"] < 0.2
+    assert abs(m["tilt_rms_deg"] - h.tilt_deg) < 3.0, (m["tilt_rms_deg"], h.tilt_deg)
+    assert abs(spin_rate_dps(res) - abs(np.degrees(h.body_rate[2]))) < 0.1 * abs(np.degrees(h.body_rate[2]))
+
+
+def test_in_flight_switch_from_smc_to_primary_axis():
+    """kind auto: SMC while the report is full; rotors 1, 2, 5, 6, 3 fail one after the other and
+    at the last (Case 4's set) the primary-axis controller takes over and spins up, at J_r = 1e-4
+    where the SMC alone diverges in Case 4 (docs/spinning.md)."""
+    ev = [{"rotor": r, "onset_s": t, "effectiveness": 0.0} for r, t in zip((1, 2, 5, 6, 3), (1.0, 2.0, 3.0, 4.0, 5.0))]
+    sc = builtin_scenario("case1").with_(vehicle="storm8-jr1e-4", duration_s=13.0, after_s=9.0,
+                                         **{"controller": {"kind": "auto"}, "faults.events": ev}, **HOLD)
+    res = simulate(sc)
+    assert res.completed, res.failure
+    m = res.metrics
+    assert m["mode_full_s"] == pytest.approx(5.0, abs=0.01) and m["mode"] == "no-yaw"
+    assert 900.0 < spin_rate_dps(res) < 1300.0
+    assert m["position_max_error_m"] < 0.2 and m["tilt_rms_deg"] < 5.0
+    r = res.channel("r")
+    t = res.channel("t")
+    assert np.max(np.abs(r[t < 5.0])) < np.radians(30.0)  # yaw held by the SMC before the switch
+
+
+def test_auto_designs_for_the_reported_set_and_the_engine_passes_it():
+    from octoftc.sim.engine import expected_effectiveness, fault_params
+
+    sc = builtin_scenario("case5-spin").with_(**{"fdi.reported_effectiveness": [1.0, 0, 0, 0, 1, 0, 0, 0]},
+                                              **{"faults.effectiveness": [1.0, 0, 0, 0, 0.9, 0, 0, 0]})
+    w = expected_effectiveness(sc, fault_params(sc, 8))
+    assert w.tolist() == [1.0, 0, 0, 0, 1, 0, 0, 0]
+    sim = Simulator(sc.with_(duration_s=0.01))
+    assert sim.prepared.cp.w_design.tolist() == w.tolist()
+    # an explicit controller.effectiveness wins over the report
+    sim = Simulator(sc.with_(duration_s=0.01, **{"controller.effectiveness": [0.0, 0, 0, 1, 0, 0, 1, 1]}))
+    assert sim.prepared.cp.w_design.tolist() == [0.0, 0, 0, 1, 0, 0, 1, 1]
+
+
+def test_no_design_is_a_design_error_and_a_no_design_sweep_row():
+    from octoftc.campaign import build_spec
+    from octoftc.campaign.runner import run_chunk
+
+    single = builtin_scenario("case4-spin").with_(**{"faults.effectiveness": [1.0, 0, 0, 0, 0, 0, 0, 0]})
+    with pytest.raises(DesignError) as e:
+        simulate(single.with_(duration_s=0.01))
+    assert isinstance(e.value, ConfigError) and "moment" in str(e.value)
+    spec = build_spec(scenario="case4-spin", healthy="10000000,00010011", duration_s=2.0, after_s=1.0)
+    rows = run_chunk(spec.to_json(), [0, 1])
+    by = {r["mask"]: r for r in rows}
+    assert by["10000000"]["outcome"] == "no-design" and not by["10000000"]["completed"]
+    assert by["10000000"]["position_rms_error_m"] is None and by["10000000"]["steps"] == 0
+    assert by["00010011"]["outcome"] == "survived" and by["00010011"]["hover_class"] == "level-spinning"
+    import pyarrow as pa
+
+    from octoftc.campaign.store import SCHEMA
+
+    pa.Table.from_pylist(rows, schema=SCHEMA)  # both rows fit the stored schema
+
+
+def test_spin_builtins_are_primary_axis_with_wind_and_noise():
+    for name in SPIN:
+        sc = builtin_scenario(name)
+        assert sc.controller.kind == "primary-axis" and sc.wind.enabled and sc.noise.enabled
+        assert sc.duration_s == 65.0
+
+
+def test_trim_subset_flies_a_full_rank_level_spinning_set_from_the_fault():
+    """{4,5,6,7,8}: full rank, no yaw-holding hover; its least-|N| level yaw-free trim runs the
+    pair {4, 8}. controller.rotors = "trim" with the trim-subset allocator spins up on the pair
+    (rotors 5, 6, 7 get no command) and holds the point; the kind is joint where no subset applies."""
+    from octoftc.allocation.trim_subset import subset_mask
+    from octoftc.plant.vehicle import load_vehicle
+
+    w = [0.0, 0, 0, 1, 1, 1, 1, 1]
+    assert subset_mask(load_vehicle("storm8"), w).tolist() == [0, 0, 0, 1, 0, 0, 0, 1]
+    assert subset_mask(load_vehicle("storm8"), [1.0] * 8).tolist() == [1.0] * 8
+    res = simulate(hover("case4-spin-trim", **{"faults.effectiveness": w}))
+    assert res.completed, res.failure
+    m = res.metrics
+    assert m["position_max_error_m"] < 0.15 and m["tilt_rms_deg"] < 5.0
+    assert 900.0 < spin_rate_dps(res) < 1300.0
+    assert np.all(np.asarray(m["rotor_speed_max_rpm"])[[4, 5, 6]] == 0.0)
+
+
+def test_reproduce_report_has_the_spin_section():
+    from octoftc.analysis.report import spin_section
+
+    good = simulate(hover("quadx-1lost")).metrics
+    bad = simulate(hover("quadx-1lost", **{"controller": {"kind": "smc"}})).metrics  # the SMC cannot fly it
+    assert not bad["completed"]
+    text = "\n".join(spin_section({"quadx-1lost": good, "quadx-2opp": bad}))
+    row_good = next(r for r in text.splitlines() if r.startswith("| quadx-1lost"))
+    row_bad = next(r for r in text.splitlines() if r.startswith("| quadx-2opp"))
+    assert row_good.endswith("| met |") and "quad-x, [1, 2, 3]" in row_good
+    assert row_bad.endswith("**not met** |") and "| no (" in row_bad
