@@ -57,19 +57,6 @@ def outcome_counts(df) -> dict:
     return out
 
 
-def label_rows(spec: SweepSpec, rows: list[dict]) -> None:
-    """Fill the comparison columns of rows from the workers: ``controller_kind`` = the
-    controller kind the workers wrote into ``controller``; ``controller`` = the run's
-    controller name (``smc-paper``, ``px4``, ...; without a controllers axis, the kind) and
-    ``wind_preset`` = the run's wind preset."""
-    runs = spec.runs
-    for r in rows:
-        run = runs[r["run_index"]]
-        r["controller_kind"] = r["controller"]
-        r["controller"] = spec.controller_of(run)
-        r["wind_preset"] = spec.wind_of(run)
-
-
 def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None, workers: int | None = None,
               resume: bool = False, progress: ProgressFn | None = None, chunk_size: int | None = None,
               executor=None) -> SweepReport:
@@ -112,7 +99,6 @@ def _run_locked(spec, out, store, resume, progress, chunk_size, executor, schedu
                 progress(n_done, spec.n_runs, 0)
             chunks = make_chunks(todo, ex.workers, chunk_size)
             for k, (_, rows) in enumerate(ex.map_chunks(spec_json, chunks)):
-                label_rows(spec, rows)
                 store.write_part(rows)
                 _failpoint(f"chunk-{k + 1}")  # fault injection (tests): after the (k+1)-th stored chunk
                 n_done += len(rows)

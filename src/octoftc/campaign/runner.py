@@ -42,17 +42,27 @@ def _num(v):
     return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
 
 
+def _run_cols(spec, run, sc) -> dict:
+    """The run's parameters: where it sits in the campaign and what it flies (the
+    comparison labels: ``controller`` = the run's controller name, ``controller_kind`` = the
+    kind it flies, ``wind_preset``)."""
+    return {
+        "run_index": run.index, "run_id": run.run_id, "set": run.label, "mask": run.mask,
+        "n_healthy": run.mask.count("1"), "effectiveness_level": run.level, "effectiveness": list(run.w),
+        "onset_s": run.onset_s, "seed_index": run.seed_index, "seed": run.seed, "scenario": spec.scenario,
+        "duration_s": sc.duration_s, "dt_s": sc.dt_s, "fdi_delay_s": getattr(sc.fdi, "delay_s", 0.0),
+        "controller": spec.controller_of(run), "controller_kind": sc.controller.kind, "wind_preset": spec.wind_of(run),
+        "fdi": sc.fdi.kind, "allocation": sc.allocation.kind, "wind": sc.wind.enabled,
+    }
+
+
 def result_row(spec, run, res, cls) -> dict:
     """One flat row: the run's parameters, the classification and the metrics."""
     m = res.metrics
     sc = res.scenario
     fail = m["failure"] or {}
     row = {
-        "run_index": run.index, "run_id": run.run_id, "set": run.label, "mask": run.mask,
-        "n_healthy": run.mask.count("1"), "effectiveness_level": run.level, "effectiveness": list(run.w),
-        "onset_s": run.onset_s, "seed_index": run.seed_index, "seed": run.seed, "scenario": spec.scenario,
-        "duration_s": sc.duration_s, "dt_s": sc.dt_s, "fdi_delay_s": getattr(sc.fdi, "delay_s", 0.0),
-        "controller": sc.controller.kind, "fdi": sc.fdi.kind, "allocation": sc.allocation.kind, "wind": sc.wind.enabled,
+        **_run_cols(spec, run, sc),
         "noise": sc.noise.enabled,
         **_class_cols(cls),
         "completed": bool(m["completed"]), "outcome": "survived" if m["completed"] else "diverged",
@@ -99,11 +109,7 @@ def no_design_row(spec, run, sc, cls, exc) -> dict:
     (:class:`octoftc.errors.DesignError`, e.g. primary-axis on a set without a relaxed hover):
     outcome ``no-design``, not completed, the reason in ``failure_reason``, no metrics."""
     row = {
-        "run_index": run.index, "run_id": run.run_id, "set": run.label, "mask": run.mask,
-        "n_healthy": run.mask.count("1"), "effectiveness_level": run.level, "effectiveness": list(run.w),
-        "onset_s": run.onset_s, "seed_index": run.seed_index, "seed": run.seed, "scenario": spec.scenario,
-        "duration_s": sc.duration_s, "dt_s": sc.dt_s, "fdi_delay_s": getattr(sc.fdi, "delay_s", 0.0),
-        "controller": sc.controller.kind, "fdi": sc.fdi.kind, "allocation": sc.allocation.kind, "wind": sc.wind.enabled,
+        **_run_cols(spec, run, sc),
         "noise": sc.noise.enabled, **_class_cols(cls),
         "completed": False, "outcome": "no-design", "failure_time_s": 0.0, "failure_reason": f"no design: {exc}",
         "failure_value": None, "failure_unit": None, "failure_state": None, "mode": cls.mode,
