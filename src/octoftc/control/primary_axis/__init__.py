@@ -42,6 +42,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
+from ...plant.dynamics import dcm_body_from_earth
 from ..._numba import kernel
 from ...errors import ConfigError, DesignError
 from ...plant.vehicle import Vehicle
@@ -107,6 +108,7 @@ class State(NamedTuple):
     xi: np.ndarray  # (3,) position integral [m s]
     e: np.ndarray  # (5,) scratch: reduced-attitude error (p, q, nu_x, nu_y, r)
     nd: np.ndarray  # (3,) scratch: n_des (world)
+    R: np.ndarray  # (3, 3) scratch: DCM of the measured attitude (body <- earth)
 
 
 def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> Params:
@@ -216,7 +218,7 @@ def inactive_params(vehicle: Vehicle) -> Params:
 
 
 def init_state(params: Params) -> State:
-    return State(np.zeros(3), np.zeros(5), np.zeros(3))
+    return State(np.zeros(3), np.zeros(5), np.zeros(3), np.zeros((3, 3)))
 
 
 @kernel
@@ -230,19 +232,13 @@ def step(params, state, t, dt, meas, ref, report, out):
     """One control step (module docstring). ``meas.x`` is the measured 12-state, ``ref`` the
     guidance vector (p_d, v_d, a_d NED, psi_d, psi-dot_d); writes ``out`` (ControllerOutput)."""
     x = meas.x
-    cph, sph = math.cos(x[0]), math.sin(x[0])
-    cth, sth = math.cos(x[1]), math.sin(x[1])
     cps, sps = math.cos(x[2]), math.sin(x[2])
-    # R (body <- earth), eq. (5) with E1
-    r00 = cth * cps
-    r01 = cth * sps
-    r02 = -sth
-    r10 = sph * sth * cps - cph * sps
-    r11 = sph * sth * sps + cph * cps
-    r12 = sph * cth
-    r20 = cph * sth * cps + sph * sps
-    r21 = cph * sth * sps - sph * cps
-    r22 = cph * cth
+    # R (body <- earth), eq. (5) with E1: the plant's one function
+    R = state.R
+    dcm_body_from_earth(x[0], x[1], x[2], R)
+    r00, r01, r02 = R[0, 0], R[0, 1], R[0, 2]
+    r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
+    r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
     # spin schedule: sigma = r / r_bar in [0, 1], linear between the G designs
     G = params.s_bar.shape[0]
     sg = x[8] / params.r_bar if params.r_bar != 0.0 else 1.0
