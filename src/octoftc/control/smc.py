@@ -186,57 +186,75 @@ def step(params, state, t, dt, meas, ref, report, out):
     (forward Euler at the control rate). Reads the measured state only."""
     C = params
     S = state
+    x_c = S.x_c
+    x_r = S.x_r
+    yaw_int = S.yaw_int
+    pos = S.pos
+    vel = S.vel
+    s_out = S.s_out
+    u_o = S.u_o
+    fm = S.fm
+    att = S.att
+    rates = S.rates
+    att_d = S.att_d
+    s_in = S.s_in
+    vhat = S.vhat
+    dxr = S.dxr
+    Rm = S.Rm
+    wrench = out.wrench
+    zeta = out.zeta
+    oatt = out.att_d
+    odiag = out.diag
     xm = meas.x
     mode = report.mode[0]
     axis = report.axis
     single = mode == MODE_ROLL_ONLY
     # --- outer loop (73)-(95)
-    dcm_body_from_earth(xm[0], xm[1], xm[2], S.Rm)
-    Rm = S.Rm
+    dcm_body_from_earth(xm[0], xm[1], xm[2], Rm)
     for i in range(3):
-        S.pos[i] = xm[9 + i]
-        S.vel[i] = Rm[0, i] * xm[3] + Rm[1, i] * xm[4] + Rm[2, i] * xm[5]
-    outer_switching_function(C.M_out, S.x_c, S.pos, S.vel, ref[0:3], ref[3:6], C.outer_form, S.s_out)
-    outer_law(C.M_out, C.Phi_out, C.rho_out, C.delta_out, S.x_c, S.pos, S.vel, ref[0:3], ref[3:6], ref[6:9],
-              C.outer_form, S.s_out, S.u_o)
-    flatness_map(S.u_o, xm[2], C.mass, C.g, S.fm)
-    Fzd = S.fm[0]
-    S.att_d[0] = S.fm[1]
-    S.att_d[1] = S.fm[2]
+        pos[i] = xm[9 + i]
+        vel[i] = Rm[0, i] * xm[3] + Rm[1, i] * xm[4] + Rm[2, i] * xm[5]
+    outer_switching_function(C.M_out, x_c, pos, vel, ref[0:3], ref[3:6], C.outer_form, s_out)
+    outer_law(C.M_out, C.Phi_out, C.rho_out, C.delta_out, x_c, pos, vel, ref[0:3], ref[3:6], ref[6:9],
+              C.outer_form, s_out, u_o)
+    flatness_map(u_o, xm[2], C.mass, C.g, fm)
+    Fzd = fm[0]
+    att_d[0] = fm[1]
+    att_d[1] = fm[2]
     # --- inner loop (17)-(48)
-    S.att[0] = xm[0]
-    S.att[1] = xm[1]
-    S.rates[0] = xm[6]
-    S.rates[1] = xm[7]
-    inner_law(C.M_in, C.Phi_in, C.P2_in, C.rho_in, C.delta_in, S.x_r, S.att, S.rates, S.att_d, C.inner_form,
-              axis, single, S.s_in, S.vhat)
+    att[0] = xm[0]
+    att[1] = xm[1]
+    rates[0] = xm[6]
+    rates[1] = xm[7]
+    inner_law(C.M_in, C.Phi_in, C.P2_in, C.rho_in, C.delta_in, x_r, att, rates, att_d, C.inner_form,
+              axis, single, s_in, vhat)
     # --- yaw (101)-(102), only in full mode (Table 1)
     psi_d = ref[9]
     eps = yaw_error(psi_d, xm[2])
     Nd = 0.0
     if mode == MODE_FULL:
-        Nd = yaw_law(C.Kp, C.Kd, C.Ki, C.Izz, eps, xm[8], S.yaw_int[0])
+        Nd = yaw_law(C.Kp, C.Kd, C.Ki, C.Izz, eps, xm[8], yaw_int[0])
     # --- the wrench: (v - zeta) scaled by the inertia (eq. 10, 16)
     z1 = C.c1 * xm[7] * xm[8]
     z2 = C.c2 * xm[6] * xm[8]
-    out.wrench[0] = Fzd
-    out.wrench[1] = C.Ixx * (S.vhat[0] - z1)
-    out.wrench[2] = C.Iyy * (S.vhat[1] - z2)
-    out.wrench[3] = Nd
-    out.zeta[0] = z1
-    out.zeta[1] = z2
-    out.att_d[0] = S.att_d[0]
-    out.att_d[1] = S.att_d[1]
-    out.att_d[2] = psi_d
-    out.diag[0] = S.s_in[0]
-    out.diag[1] = S.s_in[1]
+    wrench[0] = Fzd
+    wrench[1] = C.Ixx * (vhat[0] - z1)
+    wrench[2] = C.Iyy * (vhat[1] - z2)
+    wrench[3] = Nd
+    zeta[0] = z1
+    zeta[1] = z2
+    oatt[0] = att_d[0]
+    oatt[1] = att_d[1]
+    oatt[2] = psi_d
+    odiag[0] = s_in[0]
+    odiag[1] = s_in[1]
     for i in range(3):
-        out.diag[2 + i] = S.s_out[i]
+        odiag[2 + i] = s_out[i]
     # --- integrators (forward Euler at the control rate)
     for i in range(3):
-        S.x_c[i] += dt * (ref[i] - S.pos[i])
-    inner_integrator_rate(S.att, S.att_d, axis, single, S.dxr)
-    S.x_r[0] += dt * S.dxr[0]
-    S.x_r[1] += dt * S.dxr[1]
+        x_c[i] += dt * (ref[i] - pos[i])
+    inner_integrator_rate(att, att_d, axis, single, dxr)
+    x_r[0] += dt * dxr[0]
+    x_r[1] += dt * dxr[1]
     if mode == MODE_FULL:
-        S.yaw_int[0] += dt * eps
+        yaw_int[0] += dt * eps

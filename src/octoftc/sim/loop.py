@@ -162,69 +162,113 @@ def _run(c, n_steps, u_ext, external):
     The step body is written inline in the loop: a call per step would pass the whole
     context by value and reference-count each of its arrays every step (about 2 us).
     """
+    # Every record and array is bound once, before the loop: taking an array (or a record
+    # of arrays) out of a record inside the loop costs a reference-count pair per array per
+    # step (atomic operations: most of the step's time, measured in docs/architecture.md).
     lp = c.lp
     S = c.ls
     P = lp.P
+    F = lp.F
+    T = lp.T
+    D = lp.D
+    tp = lp.telem
+    cp = c.cp
+    cs = c.cs
+    fp = c.fp
+    fs = c.fs
+    ap = c.ap
+    as_ = c.as_
     dt = lp.dt
     n = S.u.shape[0]
     x = S.x
     xn = S.xn
+    work = S.work
     report = S.report
     meas = S.meas
     xm = meas.x
+    u_last = meas.u_last
+    rotor_rpm = meas.rotor_rpm
+    rep_w = report.w
+    rep_w_hat = report.w_hat
+    rep_version = report.version
+    rep_mode = report.mode
+    rep_hint = report.mode_hint
+    rep_axis = report.axis
     y6 = S.y6
     wind_b = S.wind_b
     Rt = S.Rt
+    xw = S.xw
+    wbuf = S.wbuf
+    rng_wind = S.rng_wind
+    rng_noise = S.rng_noise
+    rng_telem = S.rng_telem
     ref = S.ref
     u = S.u
+    u_app = S.u_app
+    speed_rpm = S.speed_rpm
+    speed_act = S.speed_act
+    w_true = S.w_true
+    w_plant = S.w_plant
+    telem_buf = S.telem_buf
+    f5 = S.f5
+    clip = S.clip
+    mode_version = S.mode_version
+    k_arr = S.k
+    status = S.status
+    fail_t = S.fail_t
+    fail_idx = S.fail_idx
+    fail_val = S.fail_val
+    i_log = S.i_log
     cout = S.cout
+    wrench = cout.wrench
     acc = S.acc
     log = S.log
     sig = lp.noise_sigma
+    onset = F.onset_s
+    B = P.B
     diag = cout.diag
     att_d = cout.att_d
     flown = 0
     for _ in range(n_steps):
-        k = S.k[0]
+        k = k_arr[0]
         t = k * dt
         flown += 1
 
         # --- faults: the true effectiveness at t
-        true_effectiveness(t, lp.F, S.w_true)
+        true_effectiveness(t, F, w_true)
 
         # --- air: Dryden gusts (turbulence frame = earth axes) rotated into body axes
         if lp.wind_on:
             dcm_body_from_earth(x[0], x[1], x[2], Rt)
-            dryden_step(S.xw, lp.D, S.rng_wind, S.wbuf, y6)
+            dryden_step(xw, D, rng_wind, wbuf, y6)
             for i in range(3):
                 wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
                 wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
 
         # --- sensors (D4): the flight controller sees x + noise; ESC telemetry (optional)
         for j in range(12):
-            xm[j] = x[j] + sig[j] * S.rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
-        tp = lp.telem
+            xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
         if tp.enabled:
-            buf = S.telem_buf
+            buf = telem_buf
             d = buf.shape[0]
             if k % tp.every == 0:
                 slot = (k // tp.every) % d
                 for i in range(n):
-                    buf[slot, i] = S.speed_act[i] + (tp.sigma_rpm * S.rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0)
+                    buf[slot, i] = speed_act[i] + (tp.sigma_rpm * rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0)
                 old = (k // tp.every - tp.delay) % d
                 if k // tp.every >= tp.delay:
                     for i in range(n):
-                        meas.rotor_rpm[i] = buf[old, i]
+                        rotor_rpm[i] = buf[old, i]
 
         # --- fdi: the report, then the mode rule (D8, D9) when the report changed
-        fdi_step(c.fp, c.fs, t, dt, meas, meas.u_last, report)
-        if report.version[0] != S.mode_version[0]:
-            report.mode[0] = decide_mode(P.B, report.w, P.Ixx, P.Iyy, lp.pair_axis, report.mode_hint[0], report.axis)
-            S.mode_version[0] = report.version[0]
-        mode = report.mode[0]
+        fdi_step(fp, fs, t, dt, meas, u_last, report)
+        if rep_version[0] != mode_version[0]:
+            rep_mode[0] = decide_mode(B, rep_w, P.Ixx, P.Iyy, lp.pair_axis, rep_hint[0], rep_axis)
+            mode_version[0] = rep_version[0]
+        mode = rep_mode[0]
 
         # --- guidance
-        reference(t, lp.T, ref)
+        reference(t, T, ref)
 
         # --- controller and allocator (bypassed by external rotor commands)
         nclip = 0
@@ -233,22 +277,22 @@ def _run(c, n_steps, u_ext, external):
                 s = u_ext[i]
                 if not (s >= 0.0):  # negative or NaN
                     s = 0.0
-                    S.clip[i] += 1
+                    clip[i] += 1
                     nclip += 1
                 elif s > lp.u_max:
                     s = lp.u_max
-                    S.clip[i] += 1
+                    clip[i] += 1
                     nclip += 1
                 u[i] = s
         else:
-            controller_step(c.cp, c.cs, t, dt, meas, ref, report, cout)
-            nclip = allocator_step(c.ap, c.as_, report, cout, lp.u_max, u, S.clip)
+            controller_step(cp, cs, t, dt, meas, ref, report, cout)
+            nclip = allocator_step(ap, as_, report, cout, lp.u_max, u, clip)
         for i in range(n):
-            meas.u_last[i] = u[i]
+            u_last[i] = u[i]
 
         # --- actuators: motor lag (D5), then the true faults
-        motor_lag_step(S.speed_rpm, u, P.motor_tau, dt, S.u_app)
-        actuators(lp.F, S.w_true, S.speed_rpm, S.u_app, S.speed_act, S.w_plant)
+        motor_lag_step(speed_rpm, u, P.motor_tau, dt, u_app)
+        actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant)
 
         # --- books: metrics and log
         ex = x[9] - ref[0]
@@ -285,32 +329,32 @@ def _run(c, n_steps, u_ext, external):
         if t >= lp.t_half:
             acc[R.ACC_N_HALF] += 1.0
         for i in range(n):
-            om = S.speed_act[i]
+            om = speed_act[i]
             if t >= lp.t_half:
                 acc[R.ACC_ROTOR + i] += om
             acc[R.ACC_ROTOR + n + i] = max(acc[R.ACC_ROTOR + n + i], om)
         # FDI scored against the truth: detection, isolation, false alarms, estimate error
         fb = R.ACC_FIXED
         for i in range(n):
-            faulty = S.w_true[i] < 1.0
-            flag = report.w[i] < 1.0
+            faulty = w_true[i] < 1.0
+            flag = rep_w[i] < 1.0
             if faulty:
                 acc[fb + R.ACC_B_FAULTED * n + i] = 1.0
             if flag and not faulty and acc[fb + R.ACC_B_FLAG * n + i] == 0.0:
                 acc[R.ACC_FDI_FALSE] += 1.0
             acc[fb + R.ACC_B_FLAG * n + i] = 1.0 if flag else 0.0
             if faulty and flag and acc[fb + R.ACC_B_DELAY * n + i] < 0.0:
-                acc[fb + R.ACC_B_DELAY * n + i] = t - lp.F.onset_s[i]
+                acc[fb + R.ACC_B_DELAY * n + i] = t - onset[i]
                 for j in range(n):
-                    if j != i and report.w[j] < 1.0 and S.w_true[j] >= 1.0:
+                    if j != i and rep_w[j] < 1.0 and w_true[j] >= 1.0:
                         acc[fb + R.ACC_B_WRONG * n + i] = 1.0
             dly = acc[fb + R.ACC_B_DELAY * n + i]
-            if dly >= 0.0 and t >= lp.F.onset_s[i] + dly + R.FDI_SETTLE_S:
-                e = report.w[i] - S.w_true[i]  # the decision the allocator uses
+            if dly >= 0.0 and t >= onset[i] + dly + R.FDI_SETTLE_S:
+                e = rep_w[i] - w_true[i]  # the decision the allocator uses
                 acc[fb + R.ACC_B_ERR_SQ * n + i] += e * e
                 acc[fb + R.ACC_B_ERR_N * n + i] += 1.0
-        if lp.log_every > 0 and k % lp.log_every == 0 and S.i_log[0] < log.shape[0]:
-            row = log[S.i_log[0]]
+        if lp.log_every > 0 and k % lp.log_every == 0 and i_log[0] < log.shape[0]:
+            row = log[i_log[0]]
             row[R.LOG_T] = t
             for j in range(12):
                 row[R.LOG_X + j] = x[j]
@@ -321,40 +365,40 @@ def _run(c, n_steps, u_ext, external):
                 row[R.LOG_ATT_D + j] = att_d[j]
             for j in range(5):
                 row[R.LOG_DIAG + j] = diag[j]
-            rotor_forces(u, report.w, P, S.f5)  # B W u with the reported W
+            rotor_forces(u, rep_w, P, f5)  # B W u with the reported W
             for j in range(4):
-                row[R.LOG_DEMAND + j] = cout.wrench[j]
-                row[R.LOG_UNALLOC + j] = cout.wrench[j] - S.f5[j]
+                row[R.LOG_DEMAND + j] = wrench[j]
+                row[R.LOG_UNALLOC + j] = wrench[j] - f5[j]
             for j in range(6):
                 row[R.LOG_WIND + j] = wind_b[j]
             row[R.LOG_MODE] = mode
-            row[R.LOG_VERSION] = report.version[0]
+            row[R.LOG_VERSION] = rep_version[0]
             base = R.LOG_FIXED
             for i in range(n):
-                row[base + R.LOG_SPEED * n + i] = S.speed_act[i]
-                row[base + R.LOG_W_TRUE * n + i] = S.w_true[i]
-                row[base + R.LOG_FDI_W * n + i] = report.w[i]
-                row[base + R.LOG_FDI_W_HAT * n + i] = report.w_hat[i]
-            S.i_log[0] += 1
+                row[base + R.LOG_SPEED * n + i] = speed_act[i]
+                row[base + R.LOG_W_TRUE * n + i] = w_true[i]
+                row[base + R.LOG_FDI_W * n + i] = rep_w[i]
+                row[base + R.LOG_FDI_W_HAT * n + i] = rep_w_hat[i]
+            i_log[0] += 1
 
         # --- plant: RK4 with input and air held over the step
-        rk4_step(x, S.u_app, S.w_plant, wind_b, P, dt, S.work, xn)
+        rk4_step(x, u_app, w_plant, wind_b, P, dt, work, xn)
 
         # --- envelope: divergence checks on the new state
         t1 = t + dt
-        S.k[0] = k + 1
+        k_arr[0] = k + 1
         for j in range(12):
             if not math.isfinite(xn[j]):
-                S.status[0] = NON_FINITE
-                S.fail_t[0] = t1
-                S.fail_idx[0] = j
-                S.fail_val[0] = xn[j]
+                status[0] = NON_FINITE
+                fail_t[0] = t1
+                fail_idx[0] = j
+                fail_val[0] = xn[j]
                 return flown
         ct = math.cos(xn[0]) * math.cos(xn[1])
         if ct < lp.cos_tilt_max:
-            S.status[0] = TILT
-            S.fail_t[0] = t1
-            S.fail_val[0] = math.acos(min(1.0, max(-1.0, ct)))
+            status[0] = TILT
+            fail_t[0] = t1
+            fail_val[0] = math.acos(min(1.0, max(-1.0, ct)))
             return flown
         # against the reference of this step (the next step's differs by v_d dt, < 1 mm)
         ex = xn[9] - ref[0]
@@ -362,15 +406,15 @@ def _run(c, n_steps, u_ext, external):
         ez = xn[11] - ref[2]
         epos = math.sqrt(ex * ex + ey * ey + ez * ez)
         if epos > lp.pos_err_max_m:
-            S.status[0] = POSITION
-            S.fail_t[0] = t1
-            S.fail_val[0] = epos
+            status[0] = POSITION
+            fail_t[0] = t1
+            fail_val[0] = epos
             return flown
         for j in range(12):
             x[j] = xn[j]
         if k + 1 >= lp.n_total:
-            S.status[0] = DONE
-            S.fail_t[0] = t1
+            status[0] = DONE
+            fail_t[0] = t1
             return flown
     return flown
 
