@@ -52,3 +52,21 @@ def inline_kernel(fn):
     per-step body, which receives the whole context: a call would copy and reference-count
     every array of it once per step)."""
     return numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")(fn)
+
+
+def bound_entry(dispatcher, *args):
+    """The compiled entry point of ``dispatcher`` for the types of ``args``, compiling (or
+    loading from the disk cache) if needed; with the JIT disabled, the Python function.
+
+    A caller that makes many calls with arguments of fixed types (``Simulator.advance``, the
+    Gymnasium step) calls the entry point directly: it skips the dispatcher's typing of every
+    argument and its overload lookup on each call (about 2-3 us for the loop's nested
+    context types, measured in docs/benchmarks/loop_stages.md). The arguments of each call
+    must then have exactly these types (the entry point still unboxes and checks them).
+    """
+    if JIT_DISABLED or not hasattr(dispatcher, "overloads"):
+        return dispatcher
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    if sig not in dispatcher.overloads:
+        dispatcher.compile(sig)
+    return dispatcher.overloads[sig].entry_point

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from .._numba import bound_entry
 from ..errors import ConfigError
 from ..plant.vehicle import load_vehicle
 from ..scenarios.schema import SEED_MAX, parse_scenario
@@ -146,6 +147,7 @@ class Core:
             ctxs.append(c)
         self.contexts = ctxs
         self.list = E._typed_list(ctxs)
+        self._env_step = None  # bound on the first step
         self.u_ext = np.zeros((self.m, n))
         self.actions = np.zeros((self.m, self.k_action))
         self.last_action = np.zeros((self.m, self.k_action))
@@ -239,8 +241,11 @@ class Core:
     def step(self, actions) -> None:
         """One agent step of every vehicle (one compiled call)."""
         self.actions[...] = actions
-        K.env_step(self.list, self.n_sub, self.actions, self.mode, self.fdi_obs, self.cfg, self.u_ext, self.setpoint,
-                   self.last_action, self.bounds, self.scratch, self.obs, self.out)
+        args = (self.list, self.n_sub, self.actions, self.mode, self.fdi_obs, self.cfg, self.u_ext, self.setpoint,
+                self.last_action, self.bounds, self.scratch, self.obs, self.out)
+        if self._env_step is None:  # the compiled entry for these argument types (skips per-call typing)
+            self._env_step = bound_entry(K.env_step, *args)
+        self._env_step(*args)
 
     def episode_scenario(self, m: int = 0):
         """The Scenario of vehicle m's current episode (faults as ``[[faults.events]]``, seed):

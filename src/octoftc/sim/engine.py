@@ -17,7 +17,7 @@ from functools import lru_cache
 import numpy as np
 from numba.typed import List
 
-from .._numba import JIT_DISABLED
+from .._numba import JIT_DISABLED, bound_entry
 from ..allocation.modes import MODE_FULL, MODE_NO_YAW, MODES, control_mode
 from ..environment.dryden import discretize, dryden_initial_state, dryden_preset
 from ..environment.noise import noise_sigma
@@ -301,7 +301,9 @@ class Simulator:
         self._list = _typed_list([self.context])
         if self.compile_time_s == 0.0:
             t0 = time.perf_counter()
-            L.advance(self._list, 0, self._u_ext, False)  # compile or load from the disk cache
+            # compile or load from the disk cache; later calls skip the dispatcher's typing
+            self._advance = bound_entry(L.advance, self._list, 0, self._u_ext, False)
+            self._advance(self._list, 0, self._u_ext, False)
             self.compile_time_s = time.perf_counter() - t0
         self.wall_time_s = 0.0
 
@@ -316,7 +318,7 @@ class Simulator:
                                   field="rotor_commands")
             self._u_ext[0] = u
         t0 = time.perf_counter()
-        flown = L.advance(self._list, int(n_steps), self._u_ext, ext)
+        flown = self._advance(self._list, int(n_steps), self._u_ext, bool(ext))
         self.wall_time_s += time.perf_counter() - t0
         return int(flown)
 
@@ -401,12 +403,13 @@ class BatchSimulator:
         for i, s in enumerate(self.sims):
             s.reset(None if seeds is None else seeds[i])
         self._list = _typed_list([s.context for s in self.sims])
+        self._advance = bound_entry(L.advance, self._list, 0, self._u_ext, False)
 
     def advance(self, n_steps: int, rotor_commands=None) -> None:
         ext = rotor_commands is not None
         if ext:
             self._u_ext[:] = np.asarray(rotor_commands, dtype=float).reshape(self._u_ext.shape)
-        L.advance(self._list, int(n_steps), self._u_ext, ext)
+        self._advance(self._list, int(n_steps), self._u_ext, bool(ext))
 
     def __len__(self):
         return len(self.sims)

@@ -155,7 +155,7 @@ def actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant):
             w_plant[i] = w_true[i]
 
 
-@kernel
+@inline_kernel
 def _run(c, n_steps, u_ext, external):
     """Fly up to ``n_steps`` steps of dt of context ``c``; returns the steps flown.
 
