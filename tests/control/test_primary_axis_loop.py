@@ -151,3 +151,25 @@ def test_reproduce_report_has_the_spin_section():
     row_bad = next(r for r in text.splitlines() if r.startswith("| quadx-2opp"))
     assert row_good.endswith("| met |") and "quad-x, [1, 2, 3]" in row_good
     assert row_bad.endswith("**not met** |") and "| no (" in row_bad
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_in_flight_switch_with_the_kalman_detector(seed):
+    """The same sequence as Case 4's sequential failures (1, 2, 5, 6, 3), 2 s apart, with the FDI
+    issue's best detector (fdi.kind = "kalman") instead of the oracle: each loss is isolated within
+    0.1 s without false alarms, the report leaves full mode at the yaw loss and auto's primary-axis
+    controller spins up and holds the point (docs/spinning.md, "The in-flight switch")."""
+    ev = [{"rotor": r, "onset_s": t, "effectiveness": 0.0} for r, t in zip((1, 2, 5, 6, 3), (2.0, 4.0, 6.0, 8.0, 10.0))]
+    sc = builtin_scenario("case1").with_(vehicle="storm8-jr1e-4", duration_s=18.0, after_s=14.0, seed=seed,
+                                         **{"controller": {"kind": "auto"}, "fdi": {"kind": "kalman"},
+                                            "faults.events": ev}, **HOLD)
+    res = simulate(sc)
+    assert res.completed, res.failure
+    m = res.metrics
+    fdi = m["fdi"]
+    assert fdi["kind"] == "kalman" and fdi["false_alarms"] == 0
+    for e in fdi["events"]:
+        assert e["isolated_correctly"] and 0.0 <= e["delay_s"] < 0.1, e
+    assert 10.0 < m["mode_full_s"] < 10.1 and m["mode"] == "no-yaw"
+    assert 900.0 < spin_rate_dps(res) < 1300.0
+    assert m["position_max_error_m"] < 0.2 and m["tilt_rms_deg"] < 5.0

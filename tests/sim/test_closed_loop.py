@@ -21,7 +21,9 @@ def full_runs():
     return {c: simulate(builtin_scenario(c).with_(log_every=0)).metrics for c in CASES}
 
 
-@pytest.mark.parametrize("name", [n for n in builtin_names() if n not in ("case1-literal", "case3-printed", "case4-clip")])
+# hexa-2adj does not fly (its level hover has no pitch margin; tests/control/test_hexa.py, docs/spinning.md)
+@pytest.mark.parametrize("name", [n for n in builtin_names()
+                                  if n not in ("case1-literal", "case3-printed", "case4-clip", "hexa-2adj")])
 def test_short_run_of_every_case_stays_bounded(name):
     res = simulate(builtin_scenario(name).with_(duration_s=4.0))
     assert res.completed, res.failure

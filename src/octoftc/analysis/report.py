@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scenarios.builtin import AUTO, SPIN, builtin_scenario
+from ..scenarios.builtin import AUTO, HEXA, SPIN, builtin_scenario
 from ..sim.engine import simulate
 from .io import write_run
 from .metrics import log_stats
@@ -127,7 +127,7 @@ def reproduce(out_dir: Path, progress=None, seeds: int = 5, plots: bool = True) 
     """Fly every reproduction run, write each into ``out_dir/<name>/`` and ``out_dir/report.md``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = CASES + [f"{c}-paper" for c in CASES] + DEMOS + list(SPIN) + list(AUTO)
+    names = CASES + [f"{c}-paper" for c in CASES] + DEMOS + list(SPIN) + list(AUTO) + list(HEXA)
     metrics, stats = {}, {}
     t0 = time.perf_counter()
     for i, name in enumerate(names):
@@ -269,25 +269,48 @@ def render_report(metrics: dict, stats: dict, seed_table: dict, wall: float) -> 
     return "\n".join(L)
 
 
+def hover_of(name: str) -> tuple[str, float, float]:
+    """(hover class, spin [deg/s], tilt [deg]) of a built-in's final fault set (the analysis of
+    :func:`octoftc.campaign.classify.classify_cached`; docs/spinning.md, section 2)."""
+    from ..campaign.classify import classify_cached
+    from ..plant.vehicle import load_vehicle
+    from ..sim.engine import fault_params
+
+    sc = builtin_scenario(name)
+    w = fault_params(sc, load_vehicle(sc.vehicle).n_rotors).w_final
+    lim = sc.limits.rotor_speed_max_rpm
+    c = classify_cached(sc.vehicle, sc.geometry, tuple(float(v) for v in w), None if lim is None else float(lim) ** 2)
+    return c.hover_class, c.relaxed_spin_dps, c.relaxed_tilt_deg
+
+
 def spin_section(metrics: dict) -> list[str]:
-    """The yaw-free flights of the primary-axis controller (``SPIN`` built-ins, docs/spinning.md):
-    target position RMS <= 0.15 m and tilt RMS <= 5 deg after the climb."""
-    names = [n for n in (*SPIN, *AUTO) if n in metrics]
+    """The yaw-free flights of the primary-axis controller (``SPIN`` built-ins), the in-flight switch
+    (``AUTO``) and the hexa with one or two rotors lost (``HEXA``), docs/spinning.md: the analysis'
+    hover class, spin rate and tilt beside the flight; target position RMS <= 0.15 m and tilt RMS
+    <= 5 deg after the climb."""
+    table = {**SPIN, **AUTO, **HEXA}
+    names = [n for n in table if n in metrics]
     if not names:
         return []
-    L = ["\n## Yaw given up: the primary-axis controller (docs/spinning.md)\n",
-         "| run | vehicle, healthy rotors | completed | pos RMS [m] | tilt RMS [deg] | tilt max [deg] | mean yaw rate "
-         "[deg/s] | target (pos <= 0.15 m, tilt <= 5 deg) |", "|---|---|---|---|---|---|---|---|"]
+    L = ["\n## Yaw given up: the primary-axis controller, and other airframes (docs/spinning.md)\n",
+         "| run | vehicle, healthy rotors | hover class | hover spin [deg/s] | hover tilt [deg] | completed | pos RMS [m] | "
+         "tilt RMS [deg] | tilt max [deg] | mean yaw rate [deg/s] | target (pos <= 0.15 m, tilt <= 5 deg) |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         m = metrics[name]
         ok = m["completed"] and m["position_rms_error_m"] <= 0.15 and m["tilt_rms_deg"] <= 5.0
         fail = "" if m["completed"] else f" ({m['failure']['reason']} at {m['failure']['time_s']:.2f} s)"
-        L.append(f"| {name} | {(SPIN.get(name) or AUTO[name])[0]}, {m['healthy_rotors']} | {'yes' if m['completed'] else 'no' + fail} | "
+        cls, spin, tilt = hover_of(name)
+        L.append(f"| {name} | {table[name][0]}, {m['healthy_rotors']} | {cls} | {spin:+.0f} | {tilt:.2f} | "
+                 f"{'yes' if m['completed'] else 'no' + fail} | "
                  f"{_fmt(m['position_rms_error_m'])} | {_fmt(m['tilt_rms_deg'])} | {_fmt(m['tilt_max_deg'])} | "
                  f"{_fmt(m['yaw_rate_mean_dps'])} | {'met' if ok else '**not met**'} |")
     L.append("\nAfter the climb (t >= 10 s); the tilt is the body tilt, which includes the relaxed hover's own tilt. "
-             "`case4-auto-seq`: controller `auto`, rotors 1, 2, 5, 6, 3 fail at 20-40 s (the SMC flies until the "
-             "report leaves full mode at 40 s).")
+             "The hover columns are the analysis of the final set (`octoftc trim`): the class's spin rate and tilt "
+             "(0 for `level`; for `level-spinning` the yaw rate). `case4-auto-seq`: controller `auto`, rotors 1, 2, 5, 6, "
+             "3 fail at 20-40 s (the SMC flies until the report leaves full mode at 40 s). `hexa-*`: the yaw-holding "
+             "SMC (every hexa set with one or two rotors lost is `level`); `hexa-2adj`'s level hover has no pitch "
+             "margin and it does not fly (docs/spinning.md, \"Other airframes\").")
     return L
 
 

@@ -145,3 +145,54 @@ def hover_trim(B: np.ndarray, weight_N: float, effectiveness=None, rows=(0, 1, 2
     u = np.where(w > 0, res.x, 0.0)
     resid = float(np.linalg.norm(A @ u - tau))
     return resid < 1e-6 * weight_N, u, resid
+
+
+def moment_margins(B: np.ndarray, w, weight_N: float, u_max: float = math.inf) -> tuple[float, float]:
+    """(roll/pitch margin, yaw margin) [N m] at the level hover: how far the healthy rotors can push
+    each moment away from the hover without losing it.
+
+    Roll/pitch: for each d in {+-e_L, +-e_M}, max s such that 0 <= u <= u_max (failed rotors at 0)
+    with (F_z, L, M) of (B W) u = (-m g, 0, 0) + s d and N free (yaw may be given up for a moment);
+    the least of the four. Yaw: the same for d in {+-e_N} with L = M = 0; the least of the two.
+    -inf where no level hover exists. A margin of 0 puts the hover on the boundary of the attainable
+    set (the attainable-control-set index of Du, Quan & Cai, "Controllability analysis for multirotor
+    helicopter rotor degradation and failure", JGCD 2015, taken per axis): e.g. a hexarotor with two
+    adjacent rotors lost has a level hover with roll/pitch margin 0 (the healthy rotors lie in a closed
+    half plane), and the PNPNPN hexarotor's yaw margin is 0 with any rotor lost.
+
+    Parameters
+    ----------
+    B : (4, n) ndarray
+        Effectiveness matrix (eq. 7, 28): rows F_z, L, M, N per unit Omega^2 [rpm^2].
+    w : (n,) array_like
+        Rotor effectiveness; rotors with w = 0 take no command.
+    weight_N : float
+        m g [N].
+    u_max : float
+        Omega_max^2 [rpm^2] (inf = no limit).
+
+    Returns
+    -------
+    (float, float)
+        Roll/pitch margin and yaw margin [N m]."""
+    from scipy.optimize import linprog
+
+    n = B.shape[1]
+    A = B * np.asarray(w, dtype=float)
+    sA = np.abs(A).max()  # variables x = sA u: commands of the order of newtons
+    tau = np.array([-weight_N, 0.0, 0.0, 0.0])
+    bounds = [(0.0, (u_max * sA if math.isfinite(u_max) else None) if wi > 0 else 0.0) for wi in w] + [(None, None)]
+    c = np.zeros(n + 1)
+    c[-1] = -1.0  # maximise s
+    out = []
+    for axes, rows in (((1, 2), [0, 1, 2]), ((3,), [0, 1, 2, 3])):
+        best = math.inf
+        for k in axes:
+            for sgn in (1.0, -1.0):
+                d = np.zeros(4)
+                d[k] = sgn
+                r = linprog(c, A_eq=np.hstack([A / sA, -d[:, None]])[rows], b_eq=tau[rows], bounds=bounds,
+                            method="highs")
+                best = min(best, r.x[-1] if r.status == 0 else -math.inf)
+        out.append(best)
+    return float(out[0]), float(out[1])

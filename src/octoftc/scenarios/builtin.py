@@ -4,7 +4,9 @@
 ``case4-clip`` (Case 4 with plain clipping instead of redistribution at the zero-speed bound),
 ``case5-paper-jr0`` and ``case5-jr0`` (Case 5 on a vehicle with J_r = 0, where the printed
 two-rotor law wobbles, D9), and the yaw-free flights of the primary-axis controller
-(:data:`SPIN`: ``case4-spin``, ``case5-spin``, their J_r variants, ``quadx-1lost``, ``quadx-2opp``).
+(:data:`SPIN`: ``case4-spin``, ``case5-spin``, their J_r variants, ``quadx-1lost``, ``quadx-2opp``), and
+the hexarotor with one or two rotors lost (:data:`HEXA`: ``hexa-1lost``, ``hexa-2opp``, ``hexa-2meta``,
+``hexa-2adj``; docs/spinning.md, "Other airframes").
 """
 
 from __future__ import annotations
@@ -58,11 +60,25 @@ AUTO = {"case4-auto-seq": ("storm8-jr1e-4", ((1, 20.0), (2, 25.0), (5, 30.0), (6
                            "primary-axis in flight)")}
 
 
+#: The hexa preset with one or two rotors lost, one representative per class of the level trim's
+#: symmetry (the ring's 60-degree rotations and mirrors; docs/spinning.md, "Other airframes"):
+#: name -> (vehicle, effectiveness, description). Every set is classed ``level`` by the analysis, so the
+#: yaw-holding controller (kind ``smc``, the default) flies them; ``benchmarks/hexa_sets.py`` flies all
+#: 6 + 15 sets. ``hexa-2adj`` (two adjacent rotors) does not fly: its level hover has no pitch margin.
+HEXA = {
+    "hexa-1lost": ("hexa", [0, 1, 1, 1, 1, 1], "hexa with rotor 1 lost (level hover, yaw held; smc)"),
+    "hexa-2opp": ("hexa", [0, 1, 1, 0, 1, 1], "hexa with the opposite rotors 1 and 4 lost (smc)"),
+    "hexa-2meta": ("hexa", [0, 1, 0, 1, 1, 1], "hexa with rotors 1 and 3 lost (one healthy rotor between; smc)"),
+    "hexa-2adj": ("hexa", [0, 0, 1, 1, 1, 1], "hexa with the adjacent rotors 1 and 2 lost (smc; its level hover "
+                  "has no pitch margin and it does not fly)"),
+}
+
+
 def builtin_names() -> list[str]:
     names = []
     for c in TABLE4:
         names += [c, f"{c}-paper"]
-    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *AUTO]
+    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *AUTO, *HEXA]
 
 
 def _spin(name: str, table: dict = SPIN) -> Scenario:
@@ -89,6 +105,11 @@ def builtin_scenario(name: str) -> Scenario:
         return parse_scenario({"name": name, "description": desc, "vehicle": vehicle, "controller": {"kind": "auto"},
                                "faults": {"events": [{"rotor": r, "onset_s": t, "effectiveness": 0.0}
                                                      for r, t in events]}}, source=f"built-in {name}")
+    if name in HEXA:
+        vehicle, w, desc = HEXA[name]
+        return parse_scenario({"name": name, "description": desc, "vehicle": vehicle,
+                               "faults": {"effectiveness": [float(v) for v in w], "onset_s": 0.0}},
+                              source=f"built-in {name}")
     if name in SPIN_TRIM:
         sc = _spin(name, SPIN_TRIM)
         return sc.with_(**{"controller.rotors": "trim", "allocation": {"kind": "trim-subset"}})
