@@ -25,6 +25,8 @@ Writes to ``--out-dir``:
 * ``summary.json``: the options, the training wall time and throughput, and per policy the
   mean return, crash rate and position RMS over the episodes.
 
+``--load DIR`` evaluates the saved model of an earlier run (more episodes, say) without training.
+
 Bad options exit with status 2 and a message naming the option, the value and what is allowed.
 """
 
@@ -89,6 +91,9 @@ def parse_args(argv=None):
                     help="evaluation episodes per policy (default 20; seeds 10 000 + k)")
     ap.add_argument("--threads", type=_positive("--threads"), default=1,
                     help="torch CPU threads (default 1)")
+    ap.add_argument("--load", metavar="DIR", default=None,
+                    help="evaluate the model.zip + vecnormalize.pkl of an earlier run in DIR instead of training "
+                         "(give the same --action-mode and --reward-weight)")
     ap.add_argument("--out-dir", default="ppo_hover", help="output folder (default ./ppo_hover)")
     args = ap.parse_args(argv)
     weights = {}
@@ -197,7 +202,7 @@ def summarise(rows):
     steps = np.array([r["steps"] for r in rows])
     out = {"episodes": len(rows), "mean_return": float(ret.mean()), "std_return": float(ret.std()),
            "crash_rate": float(crashed.mean()), "mean_steps": float(steps.mean()),
-           "mean_position_rms_m": float(rms.mean()),
+           "mean_position_rms_m": float(rms.mean()), "max_position_rms_m": float(rms.max()),
            "mean_position_rms_m_survivors": float(rms[~crashed].mean()) if (~crashed).any() else None}
     return out
 
@@ -229,7 +234,7 @@ def _run(args, gym, torch, PPO, BaseCallback, VecNormalize, VecEnv):
     os.makedirs(args.out_dir, exist_ok=True)
     env_kw = {"fault_mode": FAULTS, "action_mode": args.action_mode, "reward_weights": args.reward_weights}
 
-    venv = gym.make_vec(ENV_ID, num_envs=args.n_envs, **env_kw)
+    venv = gym.make_vec(ENV_ID, num_envs=1 if args.load else args.n_envs, **env_kw)
     vec = VecNormalize(make_sb3_vec(venv, VecEnv), norm_obs=True, norm_reward=True, gamma=0.99)
 
     curve = []
@@ -252,21 +257,38 @@ def _run(args, gym, torch, PPO, BaseCallback, VecNormalize, VecEnv):
         def _on_step(self):
             return True
 
-    model = PPO("MlpPolicy", vec, n_steps=args.n_steps, batch_size=args.batch_size, learning_rate=3e-4,
-                gamma=0.99, seed=args.seed, device="cpu", verbose=0)
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=args.total_timesteps, callback=Curve())
-    wall = time.perf_counter() - t0
-    trained = int(model.num_timesteps)
-    model.save(os.path.join(args.out_dir, "model.zip"))
-    vec.save(os.path.join(args.out_dir, "vecnormalize.pkl"))
-    with open(os.path.join(args.out_dir, "learning_curve.csv"), "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["agent_steps", "wall_s", "mean_return_last100", "mean_length_last100"])
-        w.writerows(curve)
-    collect = timing["rollout_steps"] / timing["rollout_s"] if timing["rollout_s"] > 0 else None
-    print(f"trained {trained} agent steps in {wall:.0f} s ({trained / wall:.0f} steps/s overall; "
-          f"{collect or 0:.0f} steps/s while collecting rollouts)")
+    if args.load:  # evaluate a saved run: no training
+        from stable_baselines3.common.vec_env import VecNormalize as VN
+
+        for name in ("model.zip", "vecnormalize.pkl"):
+            if not os.path.isfile(os.path.join(args.load, name)):
+                print(f"train_ppo.py: error: --load = {args.load!r}: no {name} there (written by a training run)",
+                      file=sys.stderr)
+                return 2
+        model = PPO.load(os.path.join(args.load, "model.zip"), device="cpu")
+        if model.observation_space != vec.observation_space or model.action_space != vec.action_space:
+            print(f"train_ppo.py: error: --load = {args.load!r}: the model's spaces (obs {model.observation_space.shape}, "
+                  f"action {model.action_space.shape}) differ from the env's (obs {vec.observation_space.shape}, action "
+                  f"{vec.action_space.shape}); pass the --action-mode it was trained with", file=sys.stderr)
+            return 2
+        vec = VN.load(os.path.join(args.load, "vecnormalize.pkl"), vec.venv)
+        trained, wall, collect = int(model.num_timesteps), None, None
+    else:
+        model = PPO("MlpPolicy", vec, n_steps=args.n_steps, batch_size=args.batch_size, learning_rate=3e-4,
+                    gamma=0.99, seed=args.seed, device="cpu", verbose=0)
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=args.total_timesteps, callback=Curve())
+        wall = time.perf_counter() - t0
+        trained = int(model.num_timesteps)
+        model.save(os.path.join(args.out_dir, "model.zip"))
+        vec.save(os.path.join(args.out_dir, "vecnormalize.pkl"))
+        with open(os.path.join(args.out_dir, "learning_curve.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["agent_steps", "wall_s", "mean_return_last100", "mean_length_last100"])
+            w.writerows(curve)
+        collect = timing["rollout_steps"] / timing["rollout_s"] if timing["rollout_s"] > 0 else None
+        print(f"trained {trained} agent steps in {wall:.0f} s ({trained / wall:.0f} steps/s overall; "
+              f"{collect or 0:.0f} steps/s while collecting rollouts)")
 
     vec.training, vec.norm_reward = False, False
 
@@ -289,7 +311,8 @@ def _run(args, gym, torch, PPO, BaseCallback, VecNormalize, VecEnv):
                             f"{r['position_rms_m']:.5f}", r["failed_rotor"], f"{r['onset_s']:.3f}"])
     summary = {"env": ENV_ID, "env_kwargs": {**env_kw, "fault_mode": {**FAULTS, "onset_s": list(FAULTS["onset_s"])}},
                "args": vars(args), "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
-               "trained_steps": trained, "train_wall_s": wall, "train_steps_per_s": trained / wall,
+               "loaded_from": args.load, "trained_steps": trained, "train_wall_s": wall,
+               "train_steps_per_s": trained / wall if wall else None,
                "rollout_steps_per_s": collect, "eval_wall_s": time.perf_counter() - t1,
                "eval_seeds": [seed0, seed0 + args.eval_episodes - 1],
                **{name: summarise(rs) for name, rs in rows.items()}}
@@ -302,7 +325,8 @@ def _run(args, gym, torch, PPO, BaseCallback, VecNormalize, VecEnv):
             print(f"{name}: mean return {s['mean_return']:.1f} (sd {s['std_return']:.1f}), crashed "
                   f"{s['crash_rate']:.0%}, mean steps {s['mean_steps']:.0f}/1000, position RMS "
                   f"{s['mean_position_rms_m']:.3f} m (survivors: {'-' if surv is None else f'{surv:.3f} m'})")
-    print(f"wrote {args.out_dir}/model.zip, vecnormalize.pkl, learning_curve.csv, eval.csv, summary.json")
+    print(f"wrote {args.out_dir}/" + ("eval.csv, summary.json" if args.load else
+                                      "model.zip, vecnormalize.pkl, learning_curve.csv, eval.csv, summary.json"))
     return 0
 
 

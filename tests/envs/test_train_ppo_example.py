@@ -63,12 +63,23 @@ def test_train_ppo_example_tiny_budget(tmp_path):
     model = PPO.load(out / "model.zip", device="cpu")
     assert model.action_space.shape == (8,)
 
+    # --load evaluates that model again without training: same deterministic episodes
+    again = tmp_path / "again"
+    p = _run(["--load", str(out), "--eval-episodes", "2", "--out-dir", str(again)], tmp_path)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert not (again / "model.zip").exists()
+    rows2 = list(csv.DictReader((again / "eval.csv").open()))
+    det = [r for r in rows if r["policy"] in ("ppo", "smc")]
+    det2 = [r for r in rows2 if r["policy"] in ("ppo", "smc")]
+    assert det == det2
+
 
 @pytest.mark.parametrize("args, needle", [
     (["--n-envs", "0"], "--n-envs = 0"),
     (["--total-timesteps", "many"], "--total-timesteps = 'many'"),
     (["--reward-weight", "alive"], "--reward-weight = 'alive'"),
     (["--reward-weight", "speed=1"], "reward_weights.speed"),
+    (["--load", "no-such-dir"], "--load = 'no-such-dir': no model.zip"),
 ])
 def test_train_ppo_example_bad_options_exit_2(args, needle, tmp_path):
     p = _run([*args, "--out-dir", str(tmp_path / "x")], tmp_path)
