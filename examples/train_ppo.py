@@ -6,12 +6,13 @@ CPU wheel index), so that stable-baselines3 does not pull the multi-GB CUDA buil
 
     pip install torch==2.13.0          # the CPU build, where your pip resolves it to one
     pip install -e ".[gym,rl]"         # gymnasium and stable-baselines3
-    python examples/train_ppo.py --total-timesteps 2000000 --n-envs 64 --seed 0 --out-dir runs/ppo
+    python examples/train_ppo.py --total-timesteps 10000000 --n-envs 64 --seed 0 \
+        --reward-weight alive=10 --out-dir runs/ppo      # 15 min on one core; results in docs/gym.md
 
 Training runs through the vector entry point (all sub-environments in one compiled call)
 wrapped as an SB3 ``VecEnv`` (same-step reset) and ``VecNormalize`` (running observation and
 return normalisation; its statistics are saved with the model). The evaluation flies
-``--eval-episodes`` episodes of the deterministic policy and of ``controller="smc"`` (the
+``--eval-episodes`` episodes of the policy (mean and sampled actions) and of ``controller="smc"`` (the
 env's baseline policy: the paper's sliding-mode controller, the action is ignored) with the
 same reset seeds, hence the same fault (rotor, onset) and the same wind and noise.
 
