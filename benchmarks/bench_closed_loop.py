@@ -87,14 +87,16 @@ def stage_costs(repeats: int) -> dict:
             best = min(best, time.process_time() - t)
         out[f"stage {name} [us/call]"] = best / 100_000 * 1e6
     # the loop with the controller and allocator bypassed (air, sensors, fdi, actuators, plant, books)
+    # (open loop, the vehicle drifts until the envelope ends the run: divide by the steps flown)
     u = np.full(8, sim.vehicle.hover_speed_rpm ** 2)
     best = 1e9
     for _ in range(repeats):
         sim.reset(1)
         t = time.process_time()
-        sim.advance(20_000, rotor_commands=u)
-        best = min(best, time.process_time() - t)
-    out["loop with external commands [us/step]"] = best / 20_000 * 1e6
+        flown = sim.advance(20_000, rotor_commands=u)
+        best = min(best, (time.process_time() - t) / flown)
+    out["loop with external commands [us/step]"] = best * 1e6
+    out["loop with external commands: steps flown before the envelope"] = flown
     # advance(10) from Python
     sim.reset(1)
     n = 20_000

@@ -32,7 +32,7 @@ def test_builtins_list_the_hexa_scenarios():
         assert name in builtin_names() and name in HEXA
         sc = builtin_scenario(name)
         assert sc.vehicle == "hexa" and sc.wind.enabled and sc.noise.enabled and sc.duration_s == 65.0
-        assert sc.controller.kind == "smc"  # every hexa set with one or two rotors lost is class level
+        assert sc.controller.kind == "smc"  # the built-ins fly the yaw-holding SMC (hexa-2adj shows its failure)
         assert int(np.sum(np.asarray(sc.faults.effectiveness) == 0.0)) == (1 if name == "hexa-1lost" else 2)
 
 
@@ -89,4 +89,4 @@ def test_hexa_2adj_does_not_fly_and_the_report_shows_the_hexa_rows():
     row_good = next(r for r in text.splitlines() if r.startswith("| hexa-2opp"))
     row_bad = next(r for r in text.splitlines() if r.startswith("| hexa-2adj"))
     assert "| hexa, " in row_good and "| level | +0 | 0.00 |" in row_good and row_good.endswith("| met |")
-    assert row_bad.endswith("**not met** |") and "| no (" in row_bad
+    assert row_bad.endswith("**not met** |") and "| no (" in row_bad and "| relaxed |" in row_bad

@@ -62,8 +62,8 @@ def test_relaxed_hovers_are_fixed_points_of_the_plant(storm8):
     a = analyse_hover(storm8, w)
     assert a.level is None and a.spinning is None and a.hover_class == "relaxed"
     assert len(a.relaxed) >= 2
-    tilts = [h.tilt_rad for h in a.relaxed]
-    assert tilts == sorted(tilts)  # least tilt first
+    tilts = [round(h.tilt_rad, 6) for h in a.relaxed]
+    assert tilts == sorted(tilts)  # least tilt first (to 1e-6 rad: mirror images tie, then by spin)
     B = effectiveness_matrix(storm8)
     for h in a.relaxed:
         assert_fixed_point(storm8, w, h.state(), h.rotor_speed_rpm)
@@ -169,3 +169,20 @@ def test_classify_gives_hover_class():
     assert c.predicted == "no-hover" and c.hover_class == "relaxed"
     assert 10 < c.relaxed_tilt_deg < 30
     assert classify_mask("01000000", rotor_speed_max_rpm=10000.0).hover_class == "none"
+
+
+def test_a_level_trim_without_roll_pitch_margin_is_not_class_level():
+    """The hexa with two adjacent rotors lost has a level trim (the two rotors next to the gap at 0),
+    but it lies on the boundary of the attainable moments: margin 0, so class (a) is refused and
+    the set is classed by its spinning tilted hovers; one rotor lost keeps a margin > 1 N m."""
+    from octoftc.plant.vehicle import load_vehicle
+
+    hexa = load_vehicle("hexa")
+    adj = analyse_hover(hexa, np.array([0.0, 0.0, 1.0, 1.0, 1.0, 1.0]))
+    assert adj.level is None and adj.level_without_margin is not None
+    assert abs(adj.level_margin_Nm) < 1e-6 and adj.hover_class == "relaxed"
+    assert all(h.tilt_deg > 1.0 for h in adj.relaxed)  # the unholdable level trim is not listed as relaxed
+    assert_fixed_point(hexa, np.array([0.0, 0.0, 1.0, 1.0, 1.0, 1.0]), adj.level_without_margin.state(),
+                       adj.level_without_margin.rotor_speed_rpm)  # still an equilibrium of the plant
+    one = analyse_hover(hexa, np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0]))
+    assert one.hover_class == "level" and one.level_margin_Nm > 1.0

@@ -309,8 +309,8 @@ def spin_section(metrics: dict) -> list[str]:
              "The hover columns are the analysis of the final set (`octoftc trim`): the class's spin rate and tilt "
              "(0 for `level`; for `level-spinning` the yaw rate). `case4-auto-seq`: controller `auto`, rotors 1, 2, 5, 6, "
              "3 fail at 20-40 s (the SMC flies until the report leaves full mode at 40 s). `hexa-*`: the yaw-holding "
-             "SMC (every hexa set with one or two rotors lost is `level`); `hexa-2adj`'s level hover has no pitch "
-             "margin and it does not fly (docs/spinning.md, \"Other airframes\").")
+             "SMC; `hexa-2adj` (class `relaxed`: its level trim has no roll/pitch margin) does not fly: no spin-up "
+             "manoeuvre is built (docs/spinning.md, \"Other airframes\").")
     return L
 
 

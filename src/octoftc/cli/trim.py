@@ -41,7 +41,12 @@ def _lines(label: str, a) -> list[str]:
     if a.level is not None:
         out.append(f"  (a) level hover, no yaw: rotor speeds [rpm] {_fmt_rpm(a.level.rotor_speed_rpm)}")
     else:
-        out.append("  (a) level hover, no yaw: none")
+        if a.level_without_margin is not None:
+            out.append(f"  (a) level hover, no yaw: not holdable (roll/pitch margin {max(a.level_margin_Nm, 0.0) + 0.0:.3g} N m: the "
+                       f"trim {_fmt_rpm(a.level_without_margin.rotor_speed_rpm)} rpm lies on the boundary of the "
+                       "attainable moments)")
+        else:
+            out.append("  (a) level hover, no yaw: none")
     if a.spinning is not None:
         s = a.spinning
         out.append(f"  (b) level hover, spinning: r = {math.degrees(s.yaw_rate_radps):+.1f} deg/s, N = "

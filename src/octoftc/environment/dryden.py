@@ -537,9 +537,27 @@ def dryden_initial_state(D: DrydenDiscrete, rng: np.random.Generator) -> np.ndar
     -------
     x0 : (8,) ndarray, float64, writable (the state :func:`dryden_step` advances in place).
     """
-    S = _psd_sqrt(stationary_covariance(D))
+    S = _stationary_sqrt(D)
     z = rng.standard_normal(S.shape[0])
     return np.ascontiguousarray(S @ z)
+
+
+_SQRT_CACHE: dict[bytes, np.ndarray] = {}
+
+
+def _stationary_sqrt(D: DrydenDiscrete) -> np.ndarray:
+    """P^(1/2) of :func:`stationary_covariance`, computed once per discrete model (keyed on the
+    bytes of Ad and Ld): a Lyapunov solve and an eigendecomposition cost about 1.5 ms, which
+    every episode reset of a Gymnasium environment would otherwise pay again."""
+    key = np.asarray(D.Ad, dtype=float).tobytes() + np.asarray(D.Ld, dtype=float).tobytes()
+    S = _SQRT_CACHE.get(key)
+    if S is None:
+        if len(_SQRT_CACHE) > 256:
+            _SQRT_CACHE.clear()
+        S = _psd_sqrt(stationary_covariance(D))
+        S.setflags(write=False)
+        _SQRT_CACHE[key] = S
+    return S
 
 
 @kernel

@@ -40,7 +40,7 @@ import numpy as np
 from .._numba import kernel
 from ..errors import ConfigError, ShapeError
 from .dynamics import N_STATES, plant_params, rigid_body_derivative, rotor_forces, state_derivative
-from .geometry import effectiveness_matrix, hover_trim
+from .geometry import effectiveness_matrix, hover_trim, moment_margins
 from .vehicle import Vehicle
 
 #: Hover classes, best first.
@@ -156,6 +156,10 @@ class HoverAnalysis:
     level: LevelHover | None
     spinning: SpinningHover | None
     relaxed: tuple[RelaxedHover, ...] = field(default_factory=tuple)
+    #: a level trim that exists but cannot be held: its roll/pitch margin is 0 (see analyse_hover)
+    level_without_margin: LevelHover | None = None
+    #: roll/pitch margin [N m] of the level trim (``moment_margins``; nan where no level trim exists)
+    level_margin_Nm: float = math.nan
 
     @property
     def hover_class(self) -> str:
@@ -177,7 +181,10 @@ class HoverAnalysis:
                 "hover_class": self.hover_class,
                 "level": None if self.level is None else self.level.to_dict(),
                 "level_spinning": None if self.spinning is None else self.spinning.to_dict(),
-                "relaxed": [h.to_dict() for h in self.relaxed]}
+                "relaxed": [h.to_dict() for h in self.relaxed],
+                "level_margin_Nm": None if not math.isfinite(self.level_margin_Nm) else self.level_margin_Nm,
+                "level_without_margin": None if self.level_without_margin is None
+                else self.level_without_margin.to_dict()}
 
 
 # ----------------------------------------------------------------------------------------
@@ -610,6 +617,11 @@ def _make_relaxed(vehicle: Vehicle, w, geometry, pb: _Problem, z) -> RelaxedHove
 # ----------------------------------------------------------------------------------------
 # everything at once
 # ----------------------------------------------------------------------------------------
+#: Least roll/pitch margin [N m] of a level trim of class (a) (``moment_margins``); below it the
+#: trim lies on the boundary of the attainable moments (the linear programmes give 0 to ~1e-12).
+LEVEL_MARGIN_MIN_NM = 1e-6
+
+
 def analyse_hover(vehicle: Vehicle, effectiveness=None, u_max: float | None = None, geometry: str = "ring",
                   relaxed: str = "always", n_starts: int = 32, seed: int = 0) -> HoverAnalysis:
     """Classify one effectiveness vector: (a) level, (b) level-spinning, (c) relaxed, or none.
@@ -621,12 +633,22 @@ def analyse_hover(vehicle: Vehicle, effectiveness=None, u_max: float | None = No
     if relaxed not in ("always", "if-needed", "never"):
         raise ConfigError(f"relaxed must be always, if-needed or never, got {relaxed!r}", field="relaxed",
                           value=relaxed)
-    w, umax, _ = _prepare(vehicle, effectiveness, u_max, geometry)
+    w, umax, B = _prepare(vehicle, effectiveness, u_max, geometry)
     lev = level_hover(vehicle, w, umax, geometry)
+    lev_nm, margin = None, math.nan
+    if lev is not None:
+        # A level trim on the boundary of the attainable (F_z, L, M) set cannot be held without
+        # spinning: no rotor command moves the roll/pitch moment away from it in some direction
+        # (e.g. a hexarotor with two adjacent rotors lost). Class (a) needs a positive margin.
+        margin = moment_margins(B, w, vehicle.weight_N, umax)[0]
+        if margin <= LEVEL_MARGIN_MIN_NM:
+            lev_nm, lev = lev, None
     spn = None if lev is not None and relaxed == "if-needed" else level_spinning_hover(vehicle, w, umax, geometry)
-    if lev is not None and spn is not None and abs(spn.yaw_rate_radps) < 1e-9:
-        spn = None  # the least-spin yaw-free trim is the level one
+    if (lev is not None or lev_nm is not None) and spn is not None and abs(spn.yaw_rate_radps) < 1e-9:
+        spn = None  # the least-spin yaw-free trim is the level one (held or, without margin, not)
     rel: tuple[RelaxedHover, ...] = ()
     if relaxed == "always" or (relaxed == "if-needed" and lev is None and spn is None):
         rel = relaxed_hovers(vehicle, w, umax, geometry, n_starts=n_starts, seed=seed)
-    return HoverAnalysis(vehicle.name, w, umax, lev, spn, rel)
+        if lev_nm is not None:  # the unholdable level trim itself (no tilt, no spin) is not a relaxed hover
+            rel = tuple(h for h in rel if not (h.tilt_deg < 0.01 and abs(h.spin_dps) < 0.01))
+    return HoverAnalysis(vehicle.name, w, umax, lev, spn, rel, lev_nm, margin)
