@@ -186,3 +186,19 @@ def test_a_level_trim_without_roll_pitch_margin_is_not_class_level():
                        adj.level_without_margin.rotor_speed_rpm)  # still an equilibrium of the plant
     one = analyse_hover(hexa, np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0]))
     assert one.hover_class == "level" and one.level_margin_Nm > 1.0
+
+
+def test_relaxed_hovers_stay_in_place():
+    """Hexa with two opposite rotors of opposite spin left: the multistart search meets tilted
+    equilibria with almost no spin whose horizontal thrust drives a steady drift (orbit radius
+    ~1e40 m); they are refused (ORBIT_MAX_M), so every relaxed hover listed orbits within 1 m and spins."""
+    from octoftc.plant.equilibria import ORBIT_MAX_M
+    from octoftc.plant.vehicle import load_vehicle
+
+    hexa = load_vehicle("hexa")
+    w = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+    a = analyse_hover(hexa, w)
+    assert a.relaxed, "the 17.4-deg spinning hover of docs/spinning.md"
+    for h in a.relaxed:
+        assert h.orbit_radius_m <= ORBIT_MAX_M and abs(h.spin_dps) > 100.0
+        assert_fixed_point(hexa, w, h.state(), h.rotor_speed_rpm)

@@ -583,6 +583,12 @@ def _same(a: RelaxedHover, b: RelaxedHover) -> bool:
             and np.linalg.norm(a.axis - b.axis) < 1e-3)
 
 
+#: Largest orbit radius [m] of the mass centre in a relaxed hover. A tilted equilibrium with almost no
+#: spin satisfies the rate and vertical balances while its horizontal thrust drives a steady drift
+#: (radius a_perp / omega^2 without bound): a numerical neighbour of a level trim, not a hover.
+ORBIT_MAX_M = 1.0
+
+
 def _make_relaxed(vehicle: Vehicle, w, geometry, pb: _Problem, z) -> RelaxedHover | None:
     k = pb.idx.size
     speeds = np.zeros(w.size)
@@ -611,6 +617,8 @@ def _make_relaxed(vehicle: Vehicle, w, geometry, pb: _Problem, z) -> RelaxedHove
         return None
     a_perp = float(np.linalg.norm(wrench[0] * (np.array([0, 0, 1.0]) - n[2] * n))) / vehicle.mass_kg
     radius = a_perp / om_s**2 if om_s != 0 else (0.0 if a_perp < 1e-12 else math.inf)
+    if not radius <= ORBIT_MAX_M:  # a steady drift (tilted, barely spinning), not a hover in place
+        return None
     return RelaxedHover(n, om_s, alpha, speeds, rate, V, radius, wrench, res_rate, res_acc)
 
 
