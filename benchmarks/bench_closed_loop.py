@@ -48,30 +48,14 @@ def stage_costs(repeats: int) -> dict:
     import numba
     import numpy as np
 
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from bench_refcounts import alloc1 as b_alloc  # the one-call stage drivers
+    from bench_refcounts import ctrl1 as b_ctrl
+    from bench_refcounts import fdi1 as b_fdi
+
     from octoftc.scenarios.builtin import builtin_scenario
-    from octoftc.sim import loop as L
     from octoftc.sim.engine import Simulator
-    from octoftc.sim.registry import allocator_step, controller_step, fdi_step
-
-    @numba.njit
-    def b_ctrl(c, n):
-        ls = c.ls
-        for _ in range(n):
-            controller_step(c.cp, c.cs, 15.0, 0.001, ls.meas, ls.ref, ls.report, ls.cout)
-
-    @numba.njit
-    def b_alloc(c, n):
-        ls = c.ls
-        s = 0
-        for _ in range(n):
-            s += allocator_step(c.ap, c.as_, ls.report, ls.cout, ls.u[0] * 0 + 1e300, ls.u, ls.clip)
-        return s
-
-    @numba.njit
-    def b_fdi(c, n):
-        ls = c.ls
-        for _ in range(n):
-            fdi_step(c.fp, c.fs, 15.0, 0.001, ls.meas, ls.meas.u_last, ls.report)
+    from octoftc.sim.registry import allocator_step
 
     out = {}
     sc = builtin_scenario("case1").with_(log_every=0)

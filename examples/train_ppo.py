@@ -46,28 +46,25 @@ FAULTS = {"count": 1, "effectiveness": 0.0, "onset_s": (1.0, 5.0)}  # one random
 ENV_ID = "octoftc/Hover-v0"
 
 
-def _positive(name):
+def _int_at_least(name, lo):
     def parse(text):
+        what = "a positive integer (>= 1)" if lo == 1 else f"an integer >= {lo}"
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a positive integer") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name} = {v}: must be a positive integer (>= 1)")
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be {what}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{name} = {v}: must be {what}")
         return v
     return parse
+
+
+def _positive(name):
+    return _int_at_least(name, 1)
 
 
 def _nonnegative(name):
-    def parse(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be an integer >= 0") from None
-        if v < 0:
-            raise argparse.ArgumentTypeError(f"{name} = {v}: must be an integer >= 0")
-        return v
-    return parse
+    return _int_at_least(name, 0)
 
 
 def parse_args(argv=None):
