@@ -5,7 +5,10 @@ rotor order) or all at once (``--simultaneous``); the 65-s manoeuvre, wind paper
 noise on, seed 1. Survival per detector, by set size, and the sets where a detector and the
 oracle differ.
 
-Usage: .venv/bin/python benchmarks/eval_fdi_sets.py --kinds oracle,kalman [--simultaneous] [--json F]
+Usage: .venv/bin/python benchmarks/eval_fdi_sets.py --kinds oracle,kalman [--simultaneous] [--seed S] [--json F]
+
+A kind ``oracle@D`` is the oracle told D seconds after each onset (e.g. ``oracle@0.013``, the
+detectors' typical delay): the reference a detector with that delay could reach at best.
 """
 
 from __future__ import annotations
@@ -19,13 +22,16 @@ from concurrent.futures import ProcessPoolExecutor
 
 
 def _fly(args):
-    kind, healthy, spacing = args
+    kind, healthy, spacing, seed = args
     from octoftc.scenarios.builtin import builtin_scenario
     from octoftc.sim.engine import simulate
 
     failed = [r for r in range(1, 9) if r not in healthy]
+    fdi = {"kind": kind}
+    if kind.startswith("oracle@"):  # the oracle told after a delay [s]: oracle@0.013
+        fdi = {"kind": "oracle", "delay_s": float(kind.split("@", 1)[1])}
     ev = [{"rotor": r, "onset_s": 20.0 + spacing * k, "effectiveness": 0.0} for k, r in enumerate(failed)]
-    sc = builtin_scenario("case1").with_(log_every=0, fdi={"kind": kind}, faults={"events": ev})
+    sc = builtin_scenario("case1").with_(log_every=0, seed=seed, fdi=fdi, faults={"events": ev})
     r = simulate(sc)
     m = r.metrics
     return {"kind": kind, "set": "".join("1" if i in healthy else "0" for i in range(1, 9)), "n": len(healthy),
@@ -39,12 +45,13 @@ def main():
     ap.add_argument("--kinds", default="oracle,kalman")
     ap.add_argument("--spacing", type=float, default=5.0)
     ap.add_argument("--simultaneous", action="store_true")
+    ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     spacing = 0.0 if a.simultaneous else a.spacing
     sets = [set(c) for k in range(1, 9) for c in itertools.combinations(range(1, 9), k)]
-    jobs = [(kind, s, spacing) for kind in a.kinds.split(",") for s in sets]
+    jobs = [(kind, s, spacing, a.seed) for kind in a.kinds.split(",") for s in sets]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(a.workers) as ex:
         rows = list(ex.map(_fly, jobs, chunksize=8))
@@ -59,7 +66,8 @@ def main():
     ref = {r["set"]: r["completed"] for r in rows if r["kind"] == "oracle"}
     diff = {kind: [r["set"] for r in rows if r["kind"] == kind and r["set"] in ref and r["completed"] != ref[r["set"]]]
             for kind in a.kinds.split(",") if kind != "oracle"}
-    out = {"mode": "simultaneous" if a.simultaneous else f"sequential, {a.spacing:g} s apart", "wall_s": wall,
+    out = {"mode": "simultaneous" if a.simultaneous else f"sequential, {a.spacing:g} s apart", "seed": a.seed,
+           "wall_s": wall,
            "table": table, "differs_from_oracle": diff}
     print(json.dumps(out, indent=1))
     if a.json:

@@ -7,6 +7,7 @@ machine::
 
     HEALTHY --(w_hat < w_on, score >= score_on, for dwell_on_s)--> PARTIAL  (report w_hat, quantised)
     HEALTHY/PARTIAL --(w_hat < w_total for dwell_total_s)-------> TOTAL    (report 0, latched)
+    HEALTHY/PARTIAL --(the detector asserts a total loss)--------> TOTAL    (at once, latched)
     PARTIAL --(w_hat > w_off for dwell_off_s)--------------------> HEALTHY  (report 1)
 
 * thresholds with hysteresis: ``w_on < w_off`` (enter below w_on, leave above w_off);
@@ -22,6 +23,11 @@ machine::
 * healthy set: rotors whose report is > 0. The loop computes mode and axis from it (D8/D9)
   whenever ``report.version`` changes; this layer writes ``report.w``, ``report.w_hat`` and
   bumps ``report.version[0]``; it never touches ``report.mode`` / ``report.axis``.
+
+A detector with its own confirmed test for a total loss (``kalman``'s single-step test on the
+unfiltered residual) asserts it by setting ``ds.total_now[i] = 1`` before :func:`decide`: the
+rotor goes to TOTAL in that step, without the w_hat dwell (the test has its own persistence);
+the layer clears the flag.
 
 The score gate (``score_on``) lets a detector say "this rotor is the one that explains the
 residual" (e.g. the Kalman detector's single-rotor likelihood ratio); with ``score_on = 0``
@@ -97,6 +103,7 @@ class DecisionState(NamedTuple):
     c_off: np.ndarray
     w_mean: np.ndarray
     score: np.ndarray
+    total_now: np.ndarray
 
 
 def _steps(s: float, dt: float) -> int:
@@ -111,7 +118,7 @@ def build_decision(cfg: DecisionConfig, dt: float) -> DecisionParams:
 
 def init_decision(dp: DecisionParams, n: int) -> DecisionState:
     z = np.zeros(n, np.int64)
-    return DecisionState(z.copy(), z.copy(), z.copy(), z.copy(), np.ones(n), np.zeros(n))
+    return DecisionState(z.copy(), z.copy(), z.copy(), z.copy(), np.ones(n), np.zeros(n), z.copy())
 
 
 @kernel
@@ -122,6 +129,7 @@ def reset_decision(dp, ds):
     ds.c_off[:] = 0
     ds.w_mean[:] = 1.0
     ds.score[:] = 0.0
+    ds.total_now[:] = 0
 
 
 @kernel
@@ -152,6 +160,7 @@ def decide(dp, ds, w_hat, t, report):
     w_mean = ds.w_mean
     a_settle = dp.a_settle
     score = ds.score
+    total_now = ds.total_now
     rw = report.w
     rwh = report.w_hat
     w_on = dp.w_on
@@ -170,6 +179,8 @@ def decide(dp, ds, w_hat, t, report):
         rwh[i] = wh
         w_mean[i] += a_settle * (wh - w_mean[i])
         st = status[i]
+        asserted = total_now[i] != 0
+        total_now[i] = 0
         if st == 2:  # TOTAL, latched
             if latch:
                 continue
@@ -179,7 +190,7 @@ def decide(dp, ds, w_hat, t, report):
             c_total[i] += 1
         else:
             c_total[i] = 0
-        if c_total[i] >= n_total and st != 2:
+        if (c_total[i] >= n_total or asserted) and st != 2:
             status[i] = 2
             if rw[i] != 0.0:
                 rw[i] = 0.0

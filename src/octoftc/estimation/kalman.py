@@ -50,7 +50,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from .._numba import kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import FrontParams, FrontState, build_front, front_step, init_front, isolation_fits, reset_front
+from .residual import (FrontParams, FrontState, build_front, front_step, init_front, isolation_fits, reset_front,
+                       single_rotor_fit)
 
 KIND = "kalman"
 
@@ -88,6 +89,14 @@ class Config(StageConfig):
     telemetry_dwell_s: float = _f(0.0, 1.0, 0.02, "persistence of the telemetry deficit [s]", lo_open=False)
     telemetry_delay_s: float = _f(0.0, 0.5, 0.003, "the command is delayed by this to align it with the telemetry [s]",
                                   lo_open=False)
+    total_glr: float = _f(0.0, 1e12, 200.0, "fast total-loss test: chi-square of the unfiltered residual a single "
+                          "rotor's loss must explain (0 disables the test)", lo_open=False)
+    total_fit_min: float = _f(0.0, 1.0, 0.8, "fast total-loss test: share of the unfiltered chi-square that rotor must explain")
+    total_dwell_s: float = _f(0.0, 0.1, 0.002, "fast total-loss test: persistence [s] (1 step = the first data the fault "
+                              "touches)", lo_open=False)
+    sigma_raw_F_N: float = _f(0.0, 100.0, 0.94, "noise std of the unfiltered F_z row [N] (m sqrt(2) sigma_W / dt, D4)")
+    sigma_raw_LM_Nm: float = _f(0.0, 10.0, 0.011, "noise std of the unfiltered L and M rows [N m] (I sqrt(2) sigma_pq / dt)")
+    sigma_raw_N_Nm: float = _f(0.0, 10.0, 0.014, "noise std of the unfiltered N row [N m] (Izz sqrt(2) sigma_r / dt)")
     decision: DecisionConfig = DecisionConfig()
 
 
@@ -113,6 +122,10 @@ class Params(NamedTuple):
     a_tel: float
     n_tel_delay: int
     n_tel: int
+    r2_raw: np.ndarray  # (4,) floor of the unfiltered residual's variance per row
+    total_glr: float
+    total_fit_min: float
+    n_total_fast: int
 
 
 class State(NamedTuple):
@@ -138,6 +151,12 @@ class State(NamedTuple):
     tel_den: np.ndarray  # (n,) low-passed command
     ubuf: np.ndarray  # (n_tel_delay + 1, n) ring of past commands (telemetry alignment)
     k: np.ndarray  # (1,) int64 step counter
+    e_raw: np.ndarray  # (4,) unfiltered innovation (fast total-loss test)
+    var_raw: np.ndarray  # (4,) its running variance
+    r_inv2_raw: np.ndarray  # (4,) 1 / (r2_raw + var_raw)
+    d_raw: np.ndarray  # (n,) single-rotor fits of e_raw
+    J_raw: np.ndarray  # (n,)
+    tot_count: np.ndarray  # (n,) int64 dwell counters of the fast total-loss test
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -152,7 +171,10 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
                   dt / (config.tau_var_s + dt), config.bias_freeze, dt / (config.tau_telemetry_s + dt),
                   int(round(config.telemetry_delay_s / dt)),
-                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))))
+                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))),
+                  np.array([config.sigma_raw_F_N, config.sigma_raw_LM_Nm, config.sigma_raw_LM_Nm,
+                            config.sigma_raw_N_Nm]) ** 2, config.total_glr, config.total_fit_min,
+                  max(1, int(math.ceil(config.total_dwell_s / dt - 1e-9))))
 
 
 def r2_of(params: Params) -> np.ndarray:
@@ -165,7 +187,8 @@ def init_state(params: Params) -> State:
     return State(init_front(params.front), init_decision(params.dec, n), np.ones(n), params.p0 * np.eye(n),
                  np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
                  np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4),
-                 np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64))
+                 np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64),
+                 np.zeros(4), np.zeros(4), 1.0 / params.r2_raw, np.zeros(n), np.zeros(n), z.copy())
 
 
 @kernel
@@ -196,6 +219,12 @@ def reset(params, state):
     state.k[0] = 0
     for j in range(4):
         state.r_inv2[j] = 1.0 / params.r2[j]
+        state.r_inv2_raw[j] = 1.0 / params.r2_raw[j]
+    state.e_raw[:] = 0.0
+    state.var_raw[:] = 0.0
+    state.d_raw[:] = 0.0
+    state.J_raw[:] = 0.0
+    state.tot_count[:] = 0
 
 
 @kernel
@@ -253,6 +282,37 @@ def step(params, state, t, dt, meas, u_cmd, report):
             e[j] = y[j] - bias[j] - s
             e_slow[j] += a_slow * (e[j] - e_slow[j])
         E, Es, imax, smax = isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow)
+        # fast total-loss test on the unfiltered residual of this step (module docstring)
+        fast_total = False
+        if params.total_glr > 0.0:
+            y_raw = fs.y_raw
+            e_raw = state.e_raw
+            for j in range(4):
+                s = 0.0
+                for i in range(n):
+                    s += B[j, i] * u_cmd[i] * w[i]
+                e_raw[j] = y_raw[j] - bias[j] - s
+            d_raw = state.d_raw
+            J_raw = state.J_raw
+            Er = single_rotor_fit(B, u_cmd, e_raw, state.r_inv2_raw, d_raw, J_raw)
+            rmax = 0
+            for i in range(n):
+                if J_raw[i] > J_raw[rmax]:
+                    rmax = i
+            tot_count = state.tot_count
+            rw = report.w
+            for i in range(n):
+                if (i == rmax and rw[i] > 0.0 and w[i] + d_raw[i] < params.dec.w_total
+                        and J_raw[i] > params.total_glr and J_raw[i] >= params.total_fit_min * Er):
+                    tot_count[i] += 1
+                    fast_total = True
+                else:
+                    tot_count[i] = 0
+                if tot_count[i] == params.n_total_fast:
+                    state.dec.total_now[i] = 1
+                    _inflate(P, i, params.p_isolate)
+                    for j in range(4):
+                        e_slow[j] = 0.0
         Jm = J[imax]
         state.stat[0] = J_slow[smax]
         state.stat[1] = Jm
@@ -296,16 +356,21 @@ def step(params, state, t, dt, meas, u_cmd, report):
         # wrench bias and innovation variance (second stage), frozen while a rotor is isolated
         # or the slow test is above half its threshold (so that it does not absorb a fault
         # that is building up)
-        if J_slow[smax] > params.bias_freeze * params.glr_slow:
+        if J_slow[smax] > params.bias_freeze * params.glr_slow or fast_total:
             isolating = True
         if not isolating:
             a_bias = params.a_bias
             a_var = params.a_var
             r2 = params.r2
+            r2_raw = params.r2_raw
             for j in range(4):
                 bias[j] += a_bias * e[j]
                 state.var[j] += a_var * (e[j] * e[j] - state.var[j])
                 r_inv2[j] = 1.0 / (r2[j] + state.var[j])
+                if params.total_glr > 0.0:
+                    er = state.e_raw[j]
+                    state.var_raw[j] += a_var * (er * er - state.var_raw[j])
+                    state.r_inv2_raw[j] = 1.0 / (r2_raw[j] + state.var_raw[j])
         # sequential scalar measurement updates (diagonal R)
         for j in range(4):
             hw = 0.0

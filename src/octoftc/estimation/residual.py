@@ -53,6 +53,7 @@ class FrontState(NamedTuple):
     x_prev: np.ndarray  # (12,)
     y: np.ndarray  # (4,) filtered wrench
     u_f: np.ndarray  # (n,) filtered regressor
+    y_raw: np.ndarray  # (4,) the unfiltered wrench of the last step (first differences)
     started: np.ndarray  # (1,) int64: number of steps seen
 
 
@@ -67,7 +68,7 @@ def build_front(plant, dt: float, tau: float) -> FrontParams:
 
 def init_front(fp: FrontParams) -> FrontState:
     n = fp.B.shape[1]
-    return FrontState(np.zeros(12), np.zeros(4), np.zeros(n), np.zeros(1, np.int64))
+    return FrontState(np.zeros(12), np.zeros(4), np.zeros(n), np.zeros(4), np.zeros(1, np.int64))
 
 
 @kernel
@@ -75,6 +76,7 @@ def reset_front(fp, fs):
     fs.x_prev[:] = 0.0
     fs.y[:] = 0.0
     fs.u_f[:] = 0.0
+    fs.y_raw[:] = 0.0
     fs.started[0] = 0
 
 
@@ -94,6 +96,7 @@ def front_step(fp, fs, x, rotor_rpm, u_cmd):
             for i in range(n):
                 s += B[j, i] * u_cmd[i]
             fs.y[j] = s
+            fs.y_raw[j] = s
         fs.started[0] = 1
         return False
     xp = fs.x_prev
@@ -123,6 +126,11 @@ def front_step(fp, fs, x, rotor_rpm, u_cmd):
     Mr = Iyy * (x[7] - xp[7]) * idt - (Izz - Ixx) * p * r + Jr * p * om_r + Dr[1] * q
     Nr = Izz * (x[8] - xp[8]) * idt - (Ixx - Iyy) * p * q + Dr[2] * r
     Fr = fp.mass * ((x[5] - xp[5]) * idt - U * q + p * V - fp.g * math.cos(th) * math.cos(phi)) + fp.Dtz * W
+    yr = fs.y_raw
+    yr[0] = Fr
+    yr[1] = Lr
+    yr[2] = Mr
+    yr[3] = Nr
     a = fp.alpha
     y[0] += a * (Fr - y[0])
     y[1] += a * (Lr - y[1])

@@ -1,0 +1,68 @@
+"""Benchmark: the FDI stage alone, on the loop's own context (ns per call, and the
+reference-count operations Numba left in the compiled loop body).
+
+Usage::
+
+    PYTHONPATH=src .venv/bin/python benchmarks/bench_fdi_stage.py [--kinds kalman,smo] [--calls 100000]
+
+For each detector kind, prepares the built-in ``case1`` scenario with ``[fdi] kind = KIND``
+(the engine's ``prepare`` and ``_context``: the same Params/State records the loop passes),
+then a compiled driver calls ``fdi_step`` ``--calls`` times on a hover-like input (the
+measured state of the context, rotor commands 1e7 rpm^2): the steady, fault-free path of one
+1-ms step, without the replay's copying and logging (``benchmarks/bench_fdi.py`` times the
+replay of a recorded flight with a fault). Best of 5 wall-clock runs after a warm-up. The
+second figure counts ``NRT_incref`` calls in the driver's loop body (LLVM IR): each is an
+atomic reference-count update (about 2.6 ns) that Numba could not prune.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import time
+
+import numba
+
+from octoftc.scenarios.builtin import builtin_scenario
+from octoftc.sim import engine as E
+from octoftc.sim.registry import fdi_step
+
+
+@numba.njit
+def drive(c, n):
+    ls = c.ls
+    for _ in range(n):
+        fdi_step(c.fp, c.fs, 15.0, 0.001, ls.meas, ls.meas.u_last, ls.report)
+
+
+def loop_increfs(fn) -> int:
+    ir = fn.inspect_llvm(fn.signatures[-1])
+    m = re.search(r'define [^@]*@"?_ZN8__main__5drive[^\n]*\n(.*?)^}', ir, re.S | re.M)
+    if m is None:
+        return -1
+    body = m.group(1)
+    entry = body[:body.find("\n\n")]
+    return body.count("@NRT_incref(") - entry.count("@NRT_incref(")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--kinds", default="kalman,smo")
+    ap.add_argument("--calls", type=int, default=100_000)
+    a = ap.parse_args()
+    for kind in a.kinds.split(","):
+        sc = builtin_scenario("case1").with_(log_every=0, fdi={"kind": kind})
+        c = E._context(E.prepare(sc), 1)
+        c.ls.u[:] = 1e7
+        c.ls.meas.u_last[:] = 1e7
+        drive(c, 10)
+        best = 1e9
+        for _ in range(5):
+            t0 = time.perf_counter()
+            drive(c, a.calls)
+            best = min(best, time.perf_counter() - t0)
+        print(f"{kind:15s} {best / a.calls * 1e9:7.1f} ns/call   increfs in the loop body: {loop_increfs(drive)}")
+
+
+if __name__ == "__main__":
+    main()
