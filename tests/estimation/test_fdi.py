@@ -168,6 +168,50 @@ def test_decision_latches_total_loss_and_quantises_partials():
     assert V3[-1] == 2
 
 
+def test_decision_asserted_total_is_immediate_latched_and_cleared():
+    dp = build_decision(DecisionConfig(w_total=0.25, dwell_total_s=0.01), 0.001)
+    ds = init_decision(dp, 3)
+    rep = new_report(3)
+    decide(dp, ds, np.ones(3), 0.0, rep)
+    assert np.all(rep.w == 1.0) and rep.version[0] == 0
+    ds.total_now[1] = 1  # the detector's own confirmed total-loss test, w_hat still 1
+    assert decide(dp, ds, np.ones(3), 0.001, rep)
+    assert list(rep.w) == [1.0, 0.0, 1.0] and rep.version[0] == 1 and ds.total_now[1] == 0
+    for k in range(600):  # latched: w_hat back at 1 for longer than any dwell changes nothing
+        decide(dp, ds, np.ones(3), 0.002 + k * 0.001, rep)
+    assert list(rep.w) == [1.0, 0.0, 1.0] and rep.version[0] == 1
+
+
+def _loop_flight(events, wind="moderate", seed=5, duration=3.0, **fdi):
+    sc = builtin_scenario("case1").with_(**{
+        "fdi": {"kind": "kalman", **fdi}, "faults": {"events": events}, "wind.preset": wind, "log_every": 0,
+        "duration_s": duration, "seed": seed, "trajectory.climb_s": 1.0, "trajectory.z_des_m": -1.0})
+    return simulate(sc)
+
+
+@pytest.mark.parametrize("rotor", [1, 6])
+def test_kalman_fast_total_loss_test_in_the_loop(rotor):
+    """A total loss is reported within 2 steps of the first data it touches (the fast test on
+    the unfiltered residual), to the right rotor; disabling the test leaves the filtered path
+    (more than 10 ms)."""
+    ev = [{"rotor": rotor, "onset_s": ONSET, "effectiveness": 0.0}]
+    r = _loop_flight(ev)
+    (e,) = r.metrics["fdi"]["events"]
+    assert r.completed and e["isolated_correctly"] and e["delay_s"] <= 0.0025, e
+    assert r.metrics["fdi_false_alarms"] == 0 and r.report["w"][rotor - 1] == 0.0
+    (e0,) = _loop_flight(ev, total_glr=0.0).metrics["fdi"]["events"]
+    assert e0["isolated_correctly"] and e0["delay_s"] > 0.01, e0
+
+
+def test_kalman_fast_test_leaves_partial_losses_to_the_filter():
+    """A loss to 0.5 is not a total loss for the fast test (the one-step fit stays above
+    w_total): it is reported partial, near 0.5, never 0."""
+    r = _loop_flight([{"rotor": 3, "onset_s": ONSET, "effectiveness": 0.5}], wind="paper-indoor", duration=3.5)
+    (e,) = r.metrics["fdi"]["events"]
+    assert e["isolated_correctly"] and e["delay_s"] <= 0.5
+    assert abs(r.report["w"][2] - 0.5) <= 0.06, r.report
+
+
 def test_replay_is_deterministic():
     res = _flight(1, 0.5, wind="moderate", seed=9)
     a = replay("kalman", detector_config("kalman"), res, TelemetryConfig(kind="motor", seed=3))
