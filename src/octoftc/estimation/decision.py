@@ -42,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .._numba import kernel
+from .._numba import inline_kernel, kernel
 
 HEALTHY, PARTIAL, TOTAL = 0, 1, 2
 
@@ -132,12 +132,12 @@ def reset_decision(dp, ds):
     ds.total_now[:] = 0
 
 
-@kernel
+@inline_kernel
 def _quantise(v, q):
     return min(1.0, max(0.0, q * math.floor(v / q + 0.5)))
 
 
-@kernel
+@inline_kernel
 def decide(dp, ds, w_hat, t, report):
     """One step of the decision layer (module docstring): writes ``report.w`` and
     ``report.w_hat`` and bumps ``report.version[0]`` when ``report.w`` changed.

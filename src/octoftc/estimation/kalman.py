@@ -47,7 +47,7 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._numba import kernel
+from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
 from .residual import (FrontParams, FrontState, build_front, front_step, init_front, isolation_fits, reset_front,
@@ -227,7 +227,7 @@ def reset(params, state):
     state.tot_count[:] = 0
 
 
-@kernel
+@inline_kernel
 def _inflate(P, i, value):
     n = P.shape[0]
     for j in range(n):
@@ -236,10 +236,15 @@ def _inflate(P, i, value):
     P[i, i] = value
 
 
-@kernel
+@inline_kernel
 def step(params, state, t, dt, meas, u_cmd, report):
     """One FDI step (contract of :mod:`octoftc.sim.contracts`): writes report.w, report.w_hat,
-    bumps report.version[0] when the decision changes."""
+    bumps report.version[0] when the decision changes.
+
+    Inlined into the loop (and its helpers into it) at the Numba IR level: a call would
+    reference-count every array of the Params/State records once per step (about 50 arrays,
+    2 atomic operations each), which cost more than the arithmetic
+    (``benchmarks/bench_fdi_stage.py``, docs/fdi.md "Speed")."""
     fp = params.front
     fs = state.front
     w = state.w

@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._numba import kernel
+from .._numba import inline_kernel, kernel
 
 
 class FrontParams(NamedTuple):
@@ -80,7 +80,7 @@ def reset_front(fp, fs):
     fs.started[0] = 0
 
 
-@kernel
+@inline_kernel
 def front_step(fp, fs, x, rotor_rpm, u_cmd):
     """Advance the filters by one step (module docstring). Returns False on the first call
     (no difference yet: y and u_f are initialised to the hover balance of the commands)."""
@@ -143,7 +143,7 @@ def front_step(fp, fs, x, rotor_rpm, u_cmd):
     return True
 
 
-@kernel
+@inline_kernel
 def single_rotor_fit(B, u_f, e, r_inv2, delta, J):
     """Single-rotor explanation of a wrench residual e (4,): for each rotor i, the least
     squares change delta_i of its effectiveness with e ~= h_i delta_i (h_i = B[:, i] u_f[i]),
@@ -186,7 +186,7 @@ def clip_fit(delta, J, i, wi):
             delta[i] = lim
 
 
-@kernel
+@inline_kernel
 def isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow):
     """Both single-rotor fits of one step in one pass (the residual e and its average e_slow),
     each constrained to -0.01 <= w_i + delta_i <= 1.01 (the chi-square explained by the clipped

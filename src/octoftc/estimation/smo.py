@@ -43,7 +43,7 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._numba import kernel
+from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
 from .residual import isolation_fits
@@ -183,7 +183,7 @@ def reset(params, state):
     reset_decision(params.dec, state.dec)
 
 
-@kernel
+@inline_kernel
 def _momenta_and_known(params, x, rotor_rpm, u_cmd, z, f0):
     """z = (m W, Ixx p, Iyy q, Izz r) and the known terms f0 of z' (still air, eq. (1), (8))."""
     n = u_cmd.shape[0]
@@ -207,7 +207,7 @@ def _momenta_and_known(params, x, rotor_rpm, u_cmd, z, f0):
     f0[3] = (params.Ixx - params.Iyy) * p * q - params.Dr[2] * r
 
 
-@kernel
+@inline_kernel
 def step(params, state, t, dt, meas, u_cmd, report):
     """One FDI step (contract of :mod:`octoftc.sim.contracts`)."""
     B = params.B
