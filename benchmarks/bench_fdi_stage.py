@@ -3,7 +3,7 @@ reference-count operations Numba left in the compiled loop body).
 
 Usage::
 
-    PYTHONPATH=src .venv/bin/python benchmarks/bench_fdi_stage.py [--kinds kalman,smo] [--calls 100000]
+    PYTHONPATH=src .venv/bin/python benchmarks/bench_fdi_stage.py [--kinds kalman,smo] [--calls 100000] [--update]
 
 For each detector kind, prepares the built-in ``case1`` scenario with ``[fdi] kind = KIND``
 (the engine's ``prepare`` and ``_context``: the same Params/State records the loop passes),
@@ -12,7 +12,8 @@ measured state of the context, rotor commands 1e7 rpm^2): the steady, fault-free
 1-ms step, without the replay's copying and logging (``benchmarks/bench_fdi.py`` times the
 replay of a recorded flight with a fault). Best of 5 wall-clock runs after a warm-up. The
 second figure counts ``NRT_incref`` calls in the driver's loop body (LLVM IR): each is an
-atomic reference-count update (about 2.6 ns) that Numba could not prune.
+atomic reference-count update (about 2.6 ns) that Numba could not prune. ``--update`` also
+times ``kalman.measurement_update`` alone (the covariance arithmetic: the floor of the step).
 """
 
 from __future__ import annotations
@@ -25,6 +26,10 @@ import numba
 
 from octoftc.scenarios.builtin import builtin_scenario
 from octoftc.sim import engine as E
+try:
+    from octoftc.estimation.kalman import measurement_update
+except ImportError:  # a tree without it (the comparison with an older checkout)
+    measurement_update = None
 from octoftc.sim.registry import fdi_step
 
 
@@ -33,6 +38,27 @@ def drive(c, n):
     ls = c.ls
     for _ in range(n):
         fdi_step(c.fp, c.fs, 15.0, 0.001, ls.meas, ls.meas.u_last, ls.report)
+
+
+@numba.njit
+def drive_update(c, n):
+    """kalman's measurement update alone (with its random-walk predict, so P stays put)."""
+    fs = c.fs
+    P = fs.P
+    for _ in range(n):
+        for i in range(P.shape[0]):
+            P[i, i] = min(P[i, i] + c.fp.q_dt, c.fp.p_max)
+        measurement_update(P, fs.H, fs.w, fs.Ph, fs.r_inv2, fs.front.y, fs.bias)
+
+
+def _best(fn, c, calls):
+    fn(c, 10)
+    best = 1e9
+    for _ in range(5):
+        t0 = time.perf_counter()
+        fn(c, calls)
+        best = min(best, time.perf_counter() - t0)
+    return best / calls * 1e9
 
 
 def loop_increfs(fn) -> int:
@@ -49,19 +75,18 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--kinds", default="kalman,smo")
     ap.add_argument("--calls", type=int, default=100_000)
+    ap.add_argument("--update", action="store_true", help="also time kalman's measurement update alone")
     a = ap.parse_args()
     for kind in a.kinds.split(","):
         sc = builtin_scenario("case1").with_(log_every=0, fdi={"kind": kind})
         c = E._context(E.prepare(sc), 1)
         c.ls.u[:] = 1e7
         c.ls.meas.u_last[:] = 1e7
-        drive(c, 10)
-        best = 1e9
-        for _ in range(5):
-            t0 = time.perf_counter()
-            drive(c, a.calls)
-            best = min(best, time.perf_counter() - t0)
-        print(f"{kind:15s} {best / a.calls * 1e9:7.1f} ns/call   increfs in the loop body: {loop_increfs(drive)}")
+        ns = _best(drive, c, a.calls)
+        print(f"{kind:15s} {ns:7.1f} ns/call   increfs in the loop body: {loop_increfs(drive)}")
+        if kind == "kalman" and a.update and measurement_update is not None:
+            c.fs.H[:, :] = c.fp.front.B * 1e7  # the regressor of the commands above
+            print(f"{'  its update':15s} {_best(drive_update, c, a.calls):7.1f} ns/call (4 sequential scalar updates of the 8x8 P)")
 
 
 if __name__ == "__main__":

@@ -35,6 +35,22 @@ motion (columns b_1 + b_5 = b_3 + b_7). With telemetry, a ``motor`` fault (rotor
 rpm^2 / command drops) is isolated directly: the rotor whose telemetry ratio stays below
 ``telemetry_ratio_on`` for ``isolation_dwell_s`` gets its variance inflated whatever J says.
 A ``propeller`` fault (the rotor keeps its speed) is invisible to telemetry.
+
+Fast total-loss test (the first data the fault touches). A total loss of a loaded rotor changes
+the measured rates by about 30 rad/s^2 x dt in the very next step, some 40 times the noise of a
+first difference (sigma_raw = I sqrt(2) sigma / dt, D4), while the low-pass of the filtered path
+needs 10-20 ms to show it. Some sequential failures are lost by any report later than 1-2 ms
+(docs/fdi.md: the oracle told 5 ms late loses four of the 255 sets that it flies when told at
+once), so the detector also runs the single-rotor fit on the *unfiltered* innovation of the step,
+e_raw = y_raw - bias - B diag(u_cmd) w_hat, with R_raw = diag(sigma_raw^2) + its running variance.
+Rotor i is declared lost when, for ``total_dwell_s`` (2 steps) in a row, it is the argmax of J_raw,
+J_raw,i > ``total_glr`` (200; gust torques in ``moderate`` reach about 40, a hover loss about
+1600), it explains at least ``total_fit_min`` (0.8) of the step's chi-square (an adjacent rotor,
+45 degrees away on the ring, explains about half), and the one-step estimate w_hat_i + delta_i is
+below the decision layer's ``w_total`` (so a loss to 0.5 is left to the filtered path). The
+detector then asserts TOTAL to the decision layer (``DecisionState.total_now``: latched at once,
+no w_hat dwell) and inflates P_ii as the filtered test does, so that w_hat follows the data. A
+rotor commanded at 0 rpm shows nothing to either path.
 """
 
 from __future__ import annotations
@@ -237,6 +253,40 @@ def _inflate(P, i, value):
 
 
 @inline_kernel
+def measurement_update(P, Hm, w, Ph, r_inv2, y, bias):
+    """The measurement update of one step: the four rows of y = H w + v (H = B diag(u_f),
+    R = diag(1 / r_inv2)) as sequential scalar updates, exact for a diagonal R:
+    s = h' P h + r, w += P h (y_j - bias_j - h' w) / s, P -= (P h)(P h)' / s.
+
+    P is symmetric and kept exactly so: each entry of the upper triangle is computed once and
+    mirrored. Cost: per row, one product P h (n^2), the scalars (2n) and the update
+    (n (n + 1) / 2) - about 4 (64 + 16 + 36) multiply-adds for n = 8, the floor of this
+    detector's step (``benchmarks/bench_fdi_stage.py --update``). Ph (n,) is scratch.
+    """
+    n = w.shape[0]
+    for j in range(4):
+        hw = 0.0
+        sj = 1.0 / r_inv2[j]
+        for a in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += P[a, b] * Hm[j, b]
+            Ph[a] = acc
+            sj += Hm[j, a] * acc
+            hw += Hm[j, a] * w[a]
+        inv = 1.0 / sj
+        nu = (y[j] - bias[j] - hw) * inv
+        for a in range(n):
+            w[a] += Ph[a] * nu
+        for a in range(n):
+            ka = Ph[a] * inv
+            for b in range(a, n):
+                v = P[a, b] - ka * Ph[b]
+                P[a, b] = v
+                P[b, a] = v
+
+
+@inline_kernel
 def step(params, state, t, dt, meas, u_cmd, report):
     """One FDI step (contract of :mod:`octoftc.sim.contracts`): writes report.w, report.w_hat,
     bumps report.version[0] when the decision changes.
@@ -376,27 +426,7 @@ def step(params, state, t, dt, meas, u_cmd, report):
                     er = state.e_raw[j]
                     state.var_raw[j] += a_var * (er * er - state.var_raw[j])
                     state.r_inv2_raw[j] = 1.0 / (r2_raw[j] + state.var_raw[j])
-        # sequential scalar measurement updates (diagonal R)
-        for j in range(4):
-            hw = 0.0
-            sj = 1.0 / r_inv2[j]
-            for a in range(n):
-                acc = 0.0
-                for b in range(n):
-                    acc += P[a, b] * Hm[j, b]
-                Ph[a] = acc
-                sj += Hm[j, a] * acc
-                hw += Hm[j, a] * w[a]
-            inv = 1.0 / sj
-            nu = (y[j] - bias[j] - hw) * inv
-            for a in range(n):
-                w[a] += Ph[a] * nu
-            for a in range(n):
-                ka = Ph[a] * inv
-                for b in range(a, n):
-                    v = P[a, b] - ka * Ph[b]
-                    P[a, b] = v
-                    P[b, a] = v
+        measurement_update(P, Hm, w, Ph, r_inv2, y, bias)
         p_min = params.p_min
         score = state.dec.score
         for i in range(n):
