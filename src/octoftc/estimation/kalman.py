@@ -35,6 +35,22 @@ motion (columns b_1 + b_5 = b_3 + b_7). With telemetry, a ``motor`` fault (rotor
 rpm^2 / command drops) is isolated directly: the rotor whose telemetry ratio stays below
 ``telemetry_ratio_on`` for ``isolation_dwell_s`` gets its variance inflated whatever J says.
 A ``propeller`` fault (the rotor keeps its speed) is invisible to telemetry.
+
+Fast total-loss test (the first data the fault touches). A total loss of a loaded rotor changes
+the measured rates by about 30 rad/s^2 x dt in the very next step, some 40 times the noise of a
+first difference (sigma_raw = I sqrt(2) sigma / dt, D4), while the low-pass of the filtered path
+needs 10-20 ms to show it. Some sequential failures are lost by any report later than 1-2 ms
+(docs/fdi.md: the oracle told 5 ms late loses four of the 255 sets that it flies when told at
+once), so the detector also runs the single-rotor fit on the *unfiltered* innovation of the step,
+e_raw = y_raw - bias - B diag(u_cmd) w_hat, with R_raw = diag(sigma_raw^2) + its running variance.
+Rotor i is declared lost when, for ``total_dwell_s`` (2 steps) in a row, it is the argmax of J_raw,
+J_raw,i > ``total_glr`` (200; gust torques in ``moderate`` reach about 40, a hover loss about
+1600), it explains at least ``total_fit_min`` (0.8) of the step's chi-square (an adjacent rotor,
+45 degrees away on the ring, explains about half), and the one-step estimate w_hat_i + delta_i is
+below the decision layer's ``w_total`` (so a loss to 0.5 is left to the filtered path). The
+detector then asserts TOTAL to the decision layer (``DecisionState.total_now``: latched at once,
+no w_hat dwell) and inflates P_ii as the filtered test does, so that w_hat follows the data. A
+rotor commanded at 0 rpm shows nothing to either path.
 """
 
 from __future__ import annotations
@@ -47,10 +63,11 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from .._numba import kernel
+from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import FrontParams, FrontState, build_front, front_step, init_front, isolation_fits, reset_front
+from .residual import (FrontParams, FrontState, build_front, front_step, init_front, isolation_fits, reset_front,
+                       single_rotor_fit)
 
 KIND = "kalman"
 
@@ -88,6 +105,14 @@ class Config(StageConfig):
     telemetry_dwell_s: float = _f(0.0, 1.0, 0.02, "persistence of the telemetry deficit [s]", lo_open=False)
     telemetry_delay_s: float = _f(0.0, 0.5, 0.003, "the command is delayed by this to align it with the telemetry [s]",
                                   lo_open=False)
+    total_glr: float = _f(0.0, 1e12, 200.0, "fast total-loss test: chi-square of the unfiltered residual a single "
+                          "rotor's loss must explain (0 disables the test)", lo_open=False)
+    total_fit_min: float = _f(0.0, 1.0, 0.8, "fast total-loss test: share of the unfiltered chi-square that rotor must explain")
+    total_dwell_s: float = _f(0.0, 0.1, 0.002, "fast total-loss test: persistence [s] (1 step = the first data the fault "
+                              "touches)", lo_open=False)
+    sigma_raw_F_N: float = _f(0.0, 100.0, 0.94, "noise std of the unfiltered F_z row [N] (m sqrt(2) sigma_W / dt, D4)")
+    sigma_raw_LM_Nm: float = _f(0.0, 10.0, 0.011, "noise std of the unfiltered L and M rows [N m] (I sqrt(2) sigma_pq / dt)")
+    sigma_raw_N_Nm: float = _f(0.0, 10.0, 0.014, "noise std of the unfiltered N row [N m] (Izz sqrt(2) sigma_r / dt)")
     decision: DecisionConfig = DecisionConfig()
 
 
@@ -113,6 +138,10 @@ class Params(NamedTuple):
     a_tel: float
     n_tel_delay: int
     n_tel: int
+    r2_raw: np.ndarray  # (4,) floor of the unfiltered residual's variance per row
+    total_glr: float
+    total_fit_min: float
+    n_total_fast: int
 
 
 class State(NamedTuple):
@@ -138,6 +167,12 @@ class State(NamedTuple):
     tel_den: np.ndarray  # (n,) low-passed command
     ubuf: np.ndarray  # (n_tel_delay + 1, n) ring of past commands (telemetry alignment)
     k: np.ndarray  # (1,) int64 step counter
+    e_raw: np.ndarray  # (4,) unfiltered innovation (fast total-loss test)
+    var_raw: np.ndarray  # (4,) its running variance
+    r_inv2_raw: np.ndarray  # (4,) 1 / (r2_raw + var_raw)
+    d_raw: np.ndarray  # (n,) single-rotor fits of e_raw
+    J_raw: np.ndarray  # (n,)
+    tot_count: np.ndarray  # (n,) int64 dwell counters of the fast total-loss test
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -152,7 +187,10 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
                   dt / (config.tau_var_s + dt), config.bias_freeze, dt / (config.tau_telemetry_s + dt),
                   int(round(config.telemetry_delay_s / dt)),
-                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))))
+                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))),
+                  np.array([config.sigma_raw_F_N, config.sigma_raw_LM_Nm, config.sigma_raw_LM_Nm,
+                            config.sigma_raw_N_Nm]) ** 2, config.total_glr, config.total_fit_min,
+                  max(1, int(math.ceil(config.total_dwell_s / dt - 1e-9))))
 
 
 def r2_of(params: Params) -> np.ndarray:
@@ -165,7 +203,8 @@ def init_state(params: Params) -> State:
     return State(init_front(params.front), init_decision(params.dec, n), np.ones(n), params.p0 * np.eye(n),
                  np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
                  np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4),
-                 np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64))
+                 np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64),
+                 np.zeros(4), np.zeros(4), 1.0 / params.r2_raw, np.zeros(n), np.zeros(n), z.copy())
 
 
 @kernel
@@ -196,9 +235,15 @@ def reset(params, state):
     state.k[0] = 0
     for j in range(4):
         state.r_inv2[j] = 1.0 / params.r2[j]
+        state.r_inv2_raw[j] = 1.0 / params.r2_raw[j]
+    state.e_raw[:] = 0.0
+    state.var_raw[:] = 0.0
+    state.d_raw[:] = 0.0
+    state.J_raw[:] = 0.0
+    state.tot_count[:] = 0
 
 
-@kernel
+@inline_kernel
 def _inflate(P, i, value):
     n = P.shape[0]
     for j in range(n):
@@ -207,10 +252,49 @@ def _inflate(P, i, value):
     P[i, i] = value
 
 
-@kernel
+@inline_kernel
+def measurement_update(P, Hm, w, Ph, r_inv2, y, bias):
+    """The measurement update of one step: the four rows of y = H w + v (H = B diag(u_f),
+    R = diag(1 / r_inv2)) as sequential scalar updates, exact for a diagonal R:
+    s = h' P h + r, w += P h (y_j - bias_j - h' w) / s, P -= (P h)(P h)' / s.
+
+    P is symmetric and kept exactly so: each entry of the upper triangle is computed once and
+    mirrored. Cost: per row, one product P h (n^2), the scalars (2n) and the update
+    (n (n + 1) / 2) - about 4 (64 + 16 + 36) multiply-adds for n = 8, the floor of this
+    detector's step (``benchmarks/bench_fdi_stage.py --update``). Ph (n,) is scratch.
+    """
+    n = w.shape[0]
+    for j in range(4):
+        hw = 0.0
+        sj = 1.0 / r_inv2[j]
+        for a in range(n):
+            acc = 0.0
+            for b in range(n):
+                acc += P[a, b] * Hm[j, b]
+            Ph[a] = acc
+            sj += Hm[j, a] * acc
+            hw += Hm[j, a] * w[a]
+        inv = 1.0 / sj
+        nu = (y[j] - bias[j] - hw) * inv
+        for a in range(n):
+            w[a] += Ph[a] * nu
+        for a in range(n):
+            ka = Ph[a] * inv
+            for b in range(a, n):
+                v = P[a, b] - ka * Ph[b]
+                P[a, b] = v
+                P[b, a] = v
+
+
+@inline_kernel
 def step(params, state, t, dt, meas, u_cmd, report):
     """One FDI step (contract of :mod:`octoftc.sim.contracts`): writes report.w, report.w_hat,
-    bumps report.version[0] when the decision changes."""
+    bumps report.version[0] when the decision changes.
+
+    Inlined into the loop (and its helpers into it) at the Numba IR level: a call would
+    reference-count every array of the Params/State records once per step (about 50 arrays,
+    2 atomic operations each), which cost more than the arithmetic
+    (``benchmarks/bench_fdi_stage.py``, docs/fdi.md "Speed")."""
     fp = params.front
     fs = state.front
     w = state.w
@@ -253,6 +337,37 @@ def step(params, state, t, dt, meas, u_cmd, report):
             e[j] = y[j] - bias[j] - s
             e_slow[j] += a_slow * (e[j] - e_slow[j])
         E, Es, imax, smax = isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow)
+        # fast total-loss test on the unfiltered residual of this step (module docstring)
+        fast_total = False
+        if params.total_glr > 0.0:
+            y_raw = fs.y_raw
+            e_raw = state.e_raw
+            for j in range(4):
+                s = 0.0
+                for i in range(n):
+                    s += B[j, i] * u_cmd[i] * w[i]
+                e_raw[j] = y_raw[j] - bias[j] - s
+            d_raw = state.d_raw
+            J_raw = state.J_raw
+            Er = single_rotor_fit(B, u_cmd, e_raw, state.r_inv2_raw, d_raw, J_raw)
+            rmax = 0
+            for i in range(n):
+                if J_raw[i] > J_raw[rmax]:
+                    rmax = i
+            tot_count = state.tot_count
+            rw = report.w
+            for i in range(n):
+                if (i == rmax and rw[i] > 0.0 and w[i] + d_raw[i] < params.dec.w_total
+                        and J_raw[i] > params.total_glr and J_raw[i] >= params.total_fit_min * Er):
+                    tot_count[i] += 1
+                    fast_total = True
+                else:
+                    tot_count[i] = 0
+                if tot_count[i] == params.n_total_fast:
+                    state.dec.total_now[i] = 1
+                    _inflate(P, i, params.p_isolate)
+                    for j in range(4):
+                        e_slow[j] = 0.0
         Jm = J[imax]
         state.stat[0] = J_slow[smax]
         state.stat[1] = Jm
@@ -296,37 +411,22 @@ def step(params, state, t, dt, meas, u_cmd, report):
         # wrench bias and innovation variance (second stage), frozen while a rotor is isolated
         # or the slow test is above half its threshold (so that it does not absorb a fault
         # that is building up)
-        if J_slow[smax] > params.bias_freeze * params.glr_slow:
+        if J_slow[smax] > params.bias_freeze * params.glr_slow or fast_total:
             isolating = True
         if not isolating:
             a_bias = params.a_bias
             a_var = params.a_var
             r2 = params.r2
+            r2_raw = params.r2_raw
             for j in range(4):
                 bias[j] += a_bias * e[j]
                 state.var[j] += a_var * (e[j] * e[j] - state.var[j])
                 r_inv2[j] = 1.0 / (r2[j] + state.var[j])
-        # sequential scalar measurement updates (diagonal R)
-        for j in range(4):
-            hw = 0.0
-            sj = 1.0 / r_inv2[j]
-            for a in range(n):
-                acc = 0.0
-                for b in range(n):
-                    acc += P[a, b] * Hm[j, b]
-                Ph[a] = acc
-                sj += Hm[j, a] * acc
-                hw += Hm[j, a] * w[a]
-            inv = 1.0 / sj
-            nu = (y[j] - bias[j] - hw) * inv
-            for a in range(n):
-                w[a] += Ph[a] * nu
-            for a in range(n):
-                ka = Ph[a] * inv
-                for b in range(a, n):
-                    v = P[a, b] - ka * Ph[b]
-                    P[a, b] = v
-                    P[b, a] = v
+                if params.total_glr > 0.0:
+                    er = state.e_raw[j]
+                    state.var_raw[j] += a_var * (er * er - state.var_raw[j])
+                    state.r_inv2_raw[j] = 1.0 / (r2_raw[j] + state.var_raw[j])
+        measurement_update(P, Hm, w, Ph, r_inv2, y, bias)
         p_min = params.p_min
         score = state.dec.score
         for i in range(n):

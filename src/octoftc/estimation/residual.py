@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._numba import kernel
+from .._numba import inline_kernel, kernel
 
 
 class FrontParams(NamedTuple):
@@ -53,6 +53,7 @@ class FrontState(NamedTuple):
     x_prev: np.ndarray  # (12,)
     y: np.ndarray  # (4,) filtered wrench
     u_f: np.ndarray  # (n,) filtered regressor
+    y_raw: np.ndarray  # (4,) the unfiltered wrench of the last step (first differences)
     started: np.ndarray  # (1,) int64: number of steps seen
 
 
@@ -67,7 +68,7 @@ def build_front(plant, dt: float, tau: float) -> FrontParams:
 
 def init_front(fp: FrontParams) -> FrontState:
     n = fp.B.shape[1]
-    return FrontState(np.zeros(12), np.zeros(4), np.zeros(n), np.zeros(1, np.int64))
+    return FrontState(np.zeros(12), np.zeros(4), np.zeros(n), np.zeros(4), np.zeros(1, np.int64))
 
 
 @kernel
@@ -75,10 +76,11 @@ def reset_front(fp, fs):
     fs.x_prev[:] = 0.0
     fs.y[:] = 0.0
     fs.u_f[:] = 0.0
+    fs.y_raw[:] = 0.0
     fs.started[0] = 0
 
 
-@kernel
+@inline_kernel
 def front_step(fp, fs, x, rotor_rpm, u_cmd):
     """Advance the filters by one step (module docstring). Returns False on the first call
     (no difference yet: y and u_f are initialised to the hover balance of the commands)."""
@@ -94,6 +96,7 @@ def front_step(fp, fs, x, rotor_rpm, u_cmd):
             for i in range(n):
                 s += B[j, i] * u_cmd[i]
             fs.y[j] = s
+            fs.y_raw[j] = s
         fs.started[0] = 1
         return False
     xp = fs.x_prev
@@ -123,6 +126,11 @@ def front_step(fp, fs, x, rotor_rpm, u_cmd):
     Mr = Iyy * (x[7] - xp[7]) * idt - (Izz - Ixx) * p * r + Jr * p * om_r + Dr[1] * q
     Nr = Izz * (x[8] - xp[8]) * idt - (Ixx - Iyy) * p * q + Dr[2] * r
     Fr = fp.mass * ((x[5] - xp[5]) * idt - U * q + p * V - fp.g * math.cos(th) * math.cos(phi)) + fp.Dtz * W
+    yr = fs.y_raw
+    yr[0] = Fr
+    yr[1] = Lr
+    yr[2] = Mr
+    yr[3] = Nr
     a = fp.alpha
     y[0] += a * (Fr - y[0])
     y[1] += a * (Lr - y[1])
@@ -135,7 +143,7 @@ def front_step(fp, fs, x, rotor_rpm, u_cmd):
     return True
 
 
-@kernel
+@inline_kernel
 def single_rotor_fit(B, u_f, e, r_inv2, delta, J):
     """Single-rotor explanation of a wrench residual e (4,): for each rotor i, the least
     squares change delta_i of its effectiveness with e ~= h_i delta_i (h_i = B[:, i] u_f[i]),
@@ -178,7 +186,7 @@ def clip_fit(delta, J, i, wi):
             delta[i] = lim
 
 
-@kernel
+@inline_kernel
 def isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow):
     """Both single-rotor fits of one step in one pass (the residual e and its average e_slow),
     each constrained to -0.01 <= w_i + delta_i <= 1.01 (the chi-square explained by the clipped
