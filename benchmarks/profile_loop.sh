@@ -22,13 +22,13 @@ PID=$!
 while ! grep -q ready "$TMP/out"; do sleep 0.5; kill -0 $PID 2>/dev/null || { cat "$TMP/out"; exit 1; }; done
 sleep 2
 perf record -F 5000 -p $PID -o "$TMP/perf.data" -- sleep "$SECS" >/dev/null 2>&1
-perf report -i "$TMP/perf.data" --no-children --sort dso,sym 2>/dev/null | grep -v '^#' | grep -v '^$' > "$TMP/top"
-grep JIT "$TMP/top" | head -400 | awk '{print $1, $NF}' > "$TMP/jit"
+perf report -i "$TMP/perf.data" --no-children --sort dso,sym 2>/dev/null | awk '!/^#/ && NF' > "$TMP/top"
+awk '/JIT/ && n++ < 400 {print $1, $NF}' "$TMP/top" > "$TMP/jit"
 args=(); while read -r _ addr; do args+=(-ex "info symbol $addr"); done < "$TMP/jit"
 gdb -p $PID -batch "${args[@]}" 2>/dev/null | grep -E ' in section|No symbol' > "$TMP/syms" || true
 kill $PID 2>/dev/null || true
 paste -d' ' "$TMP/jit" "$TMP/syms" | awk '{pct=$1; sub("%","",pct); print pct, $3}' > "$TMP/jitnamed"
-grep -v JIT "$TMP/top" | awk '{pct=$1; sub("%","",pct); print pct, $2, $NF}' > "$TMP/other"
+awk '!/JIT/' "$TMP/top" | awk '{pct=$1; sub("%","",pct); print pct, $2, $NF}' > "$TMP/other"
 python3 - "$TMP" <<'PYEOF'
 import sys, collections
 tmp = sys.argv[1]
