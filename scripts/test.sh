@@ -3,4 +3,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-exec .venv/bin/python -m pytest -q "$@"
+# one worker per core (pytest-xdist): the suite is bound by Numba compiles and flights, which
+# parallelise; about 8 minutes on 2 cores with a cold Numba cache
+exec .venv/bin/python -m pytest -q -n auto "$@"
