@@ -1,0 +1,25 @@
+"""Fly built-in scenarios and write their metrics as JSON (sorted keys), for byte-for-byte
+comparisons of two trees (issue 7: "same numbers").
+
+Usage: PYTHONPATH=SRC python benchmarks/metrics_json.py OUT.json case1,case2,case3,case4,case5,quadx-1lost
+Then compare two trees' outputs with `cmp A.json B.json` (timings are left out).
+"""
+
+import json
+import sys
+
+from octoftc.scenarios.builtin import builtin_scenario
+from octoftc.sim.engine import simulate
+
+
+def main() -> None:
+    out = {}
+    for name in sys.argv[2].split(","):
+        m = simulate(builtin_scenario(name)).metrics
+        out[name] = {k: v for k, v in m.items() if k not in ("wall_time_s", "compile_time_s")}
+    with open(sys.argv[1], "w") as f:
+        json.dump(out, f, default=str, sort_keys=True)
+
+
+if __name__ == "__main__":
+    main()
