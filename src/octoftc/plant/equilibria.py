@@ -587,6 +587,9 @@ def _same(a: RelaxedHover, b: RelaxedHover) -> bool:
 #: spin satisfies the rate and vertical balances while its horizontal thrust drives a steady drift
 #: (radius a_perp / omega^2 without bound): a numerical neighbour of a level trim, not a hover.
 ORBIT_MAX_M = 1.0
+#: Least spin [rad/s] of a relaxed hover: below it the equilibrium is the level trim (no tilt, found
+#: by the multistart search as a round-off copy of class (a)) or a tilted drift.
+SPIN_MIN_RADPS = 1e-6
 
 
 def _make_relaxed(vehicle: Vehicle, w, geometry, pb: _Problem, z) -> RelaxedHover | None:
@@ -616,7 +619,9 @@ def _make_relaxed(vehicle: Vehicle, w, geometry, pb: _Problem, z) -> RelaxedHove
     if res_rate > TOL_RATE or res_acc > TOL_ACC or res_vb > 1e-4 or abs(xd[11]) > 1e-6:
         return None
     a_perp = float(np.linalg.norm(wrench[0] * (np.array([0, 0, 1.0]) - n[2] * n))) / vehicle.mass_kg
-    radius = a_perp / om_s**2 if om_s != 0 else (0.0 if a_perp < 1e-12 else math.inf)
+    if abs(om_s) < SPIN_MIN_RADPS:  # no spin: the level trim itself (class a) or a drift, not a relaxed hover
+        return None
+    radius = a_perp / om_s**2
     if not radius <= ORBIT_MAX_M:  # a steady drift (tilted, barely spinning), not a hover in place
         return None
     return RelaxedHover(n, om_s, alpha, speeds, rate, V, radius, wrench, res_rate, res_acc)
@@ -657,6 +662,4 @@ def analyse_hover(vehicle: Vehicle, effectiveness=None, u_max: float | None = No
     rel: tuple[RelaxedHover, ...] = ()
     if relaxed == "always" or (relaxed == "if-needed" and lev is None and spn is None):
         rel = relaxed_hovers(vehicle, w, umax, geometry, n_starts=n_starts, seed=seed)
-        if lev_nm is not None:  # the unholdable level trim itself (no tilt, no spin) is not a relaxed hover
-            rel = tuple(h for h in rel if not (h.tilt_deg < 0.01 and abs(h.spin_dps) < 0.01))
     return HoverAnalysis(vehicle.name, w, umax, lev, spn, rel, lev_nm, margin)
