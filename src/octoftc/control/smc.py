@@ -186,6 +186,9 @@ def step(params, state, t, dt, meas, ref, report, out):
     (forward Euler at the control rate). Reads the measured state only."""
     C = params
     S = state
+    # the state's arrays taken out of the record once per step: passed to the sub-kernels below,
+    # each field read at its use would cost a reference-count pair per use
+    # (benchmarks/bench_refcounts.py: 53 sites per call read at each use, 32 bound)
     x_c = S.x_c
     x_r = S.x_r
     yaw_int = S.yaw_int

@@ -62,15 +62,16 @@ AUTO = {"case4-auto-seq": ("storm8-jr1e-4", ((1, 20.0), (2, 25.0), (5, 30.0), (6
 
 #: The hexa preset with one or two rotors lost, one representative per class of the level trim's
 #: symmetry (the ring's 60-degree rotations and mirrors; docs/spinning.md, "Other airframes"):
-#: name -> (vehicle, effectiveness, description). Every set is classed ``level`` by the analysis, so the
-#: yaw-holding controller (kind ``smc``, the default) flies them; ``benchmarks/hexa_sets.py`` flies all
-#: 6 + 15 sets. ``hexa-2adj`` (two adjacent rotors) does not fly: its level hover has no pitch margin.
+#: name -> (vehicle, effectiveness, description). All are flown by the yaw-holding controller (kind
+#: ``smc``, the default): the analysis classes every one-lost and non-adjacent two-lost set ``level``;
+#: ``hexa-2adj`` (two adjacent rotors) is ``relaxed`` (its level trim has no roll/pitch margin) and does
+#: not fly, shown as not met. ``benchmarks/hexa_sets.py`` flies all 6 + 15 sets with their class's controller.
 HEXA = {
     "hexa-1lost": ("hexa", [0, 1, 1, 1, 1, 1], "hexa with rotor 1 lost (level hover, yaw held; smc)"),
     "hexa-2opp": ("hexa", [0, 1, 1, 0, 1, 1], "hexa with the opposite rotors 1 and 4 lost (smc)"),
     "hexa-2meta": ("hexa", [0, 1, 0, 1, 1, 1], "hexa with rotors 1 and 3 lost (one healthy rotor between; smc)"),
-    "hexa-2adj": ("hexa", [0, 0, 1, 1, 1, 1], "hexa with the adjacent rotors 1 and 2 lost (smc; its level hover "
-                  "has no pitch margin and it does not fly)"),
+    "hexa-2adj": ("hexa", [0, 0, 1, 1, 1, 1], "hexa with the adjacent rotors 1 and 2 lost (smc; its level trim "
+                  "has no roll/pitch margin and it does not fly)"),
 }
 
 

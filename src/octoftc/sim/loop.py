@@ -164,7 +164,8 @@ def _run(c, n_steps, u_ext, external):
     """
     # Every record and array is bound once, before the loop: taking an array (or a record
     # of arrays) out of a record inside the loop costs a reference-count pair per array per
-    # step (atomic operations: most of the step's time, measured in docs/architecture.md).
+    # step (atomic operations: a quarter to a third of the step's time,
+    # docs/benchmarks/loop_stages.md).
     lp = c.lp
     S = c.ls
     P = lp.P
