@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from functools import lru_cache
 from pathlib import Path
 
 import numba
@@ -24,6 +25,7 @@ import numba
 JIT_DISABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
 
 
+@lru_cache(maxsize=1)
 def _source_digest() -> str:
     root = Path(__file__).resolve().parent
     h = hashlib.sha256(numba.__version__.encode())

@@ -69,3 +69,45 @@ def test_counts_over_all_255_sets():
     assert cnt == {"hover": 143, "spin-only": 48, "no-hover": 64}
     pairs = [m for m in masks if m.count("1") == 2 and classify_mask(m).hover_feasible]
     assert sorted(pairs) == sorted(["10001000", "01000100", "00100010", "00010001"])  # opposite pairs only
+
+
+def test_disk_cache_returns_what_the_analysis_computed(tmp_path, monkeypatch):
+    """A relaxed set (the SLSQP search runs) is kept on disk; a fresh memory
+    cache then reads it without running the analysis, and gets the same fields bit for bit."""
+    import importlib
+
+    from octoftc import _numba
+
+    C = importlib.import_module("octoftc.campaign.classify")  # the module (the package exports a function of that name)
+
+    monkeypatch.setenv("OCTOFTC_CACHE_DIR", str(tmp_path))
+    mask = "11100000"  # rotors 1-3 healthy: only a relaxed hover
+    C.classify_cached.cache_clear()
+    first = classify_mask(mask)
+    assert first.hover_class == "relaxed"
+    files = list((_numba.cache_dir() / "classify").glob("*.json"))
+    assert len(files) == 1 and str(tmp_path) in str(files[0])
+
+    def no_analysis(*a, **k):
+        raise AssertionError("the analysis ran although its result was on disk")
+
+    monkeypatch.setattr(C, "analyse_hover", no_analysis)
+    C.classify_cached.cache_clear()
+    again = classify_mask(mask)
+    assert again.to_dict().keys() == first.to_dict().keys()
+    for k, v in first.to_dict().items():
+        w = again.to_dict()[k]
+        assert (v == w) or (v != v and w != w), k  # NaN equals NaN here
+    # a torn file is not trusted: the analysis runs again (here: it would raise)
+    files[0].write_text("{")
+    C.classify_cached.cache_clear()
+    with pytest.raises(AssertionError, match="analysis ran"):
+        classify_mask(mask)
+    # and with the disk cache off nothing is read or written
+    monkeypatch.setenv("OCTOFTC_CLASSIFY_CACHE", "0")
+    files[0].unlink()
+    C.classify_cached.cache_clear()
+    with pytest.raises(AssertionError, match="analysis ran"):
+        classify_mask(mask)
+    assert not list((_numba.cache_dir() / "classify").glob("*.json"))
+    C.classify_cached.cache_clear()

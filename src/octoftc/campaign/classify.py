@@ -35,12 +35,17 @@ the class is taken from the level trims alone and a set with neither is ``none``
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import os
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from .._numba import cache_dir
 from ..allocation.modes import MODE_FULL, MODE_NONE, MODES, control_mode
 from ..errors import ConfigError
 from ..plant.equilibria import HOVER_CLASSES, analyse_hover
@@ -81,15 +86,18 @@ def _hover_class(vehicle: Vehicle | None, geometry: str, w, u_max: float, f4: bo
         if f4:
             return "level", 0.0, 0.0
         return ("level-spinning", 0.0, math.nan) if f3 else ("none", math.nan, math.nan)
-    a = analyse_hover(vehicle, w, u_max, geometry, relaxed="if-needed", n_starts=CLASSIFY_STARTS)
+    # single-threaded BLAS: the SLSQP search's last digits depend on the BLAS thread count (sweep
+    # workers run single-threaded, a caller may not: 4e-12 deg, 1e-3 deg/s after rounding seen), and
+    # the result is kept on disk for every later process (classify_cached)
+    with threadpool_limits(limits=1, user_api="blas"):
+        a = analyse_hover(vehicle, w, u_max, geometry, relaxed="if-needed", n_starts=CLASSIFY_STARTS)
     if a.level is not None:
         return "level", 0.0, 0.0
     if a.spinning is not None:
         return "level-spinning", 0.0, math.degrees(a.spinning.yaw_rate_radps)
     h = a.best_relaxed
     if h is not None:
-        # the SLSQP search's last digits depend on the BLAS thread count (workers run single-threaded,
-        # a caller may not: 4e-12 deg, 1e-6 deg/s seen): rounded so that sweep rows are bitwise alike
+        # rounded: the search's tolerance, not its last digits, is what the columns report
         return "relaxed", round(h.tilt_deg, RELAXED_DECIMALS[0]), round(h.spin_dps, RELAXED_DECIMALS[1])
     return "none", math.nan, math.nan
 
@@ -140,11 +148,51 @@ def _vehicle(vehicle: str, geometry: str):
     return effectiveness_matrix(veh, geometry), veh.weight_N, veh.rotor_speed_sq_max, veh
 
 
+def _disk_path(veh: Vehicle, geometry: str, w: tuple[float, ...], u_max: float):
+    """Where the classification of these inputs is kept on disk: under the package's cache folder
+    (:func:`octoftc._numba.cache_dir`, named after a digest of every source file, so an edit of
+    the analysis starts afresh), keyed by the vehicle's every field, the geometry, w and u_max."""
+    key = repr((repr(veh), geometry, tuple(float(v) for v in w), float(u_max), CLASSIFY_STARTS))
+    return cache_dir() / "classify" / f"{hashlib.sha256(key.encode()).hexdigest()[:32]}.json"
+
+
+def _disk_load(path) -> Classification | None:
+    try:
+        return Classification(**json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError):  # absent, or a torn/foreign file: computed again
+        return None
+
+
+def _disk_store(path, c: Classification) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(c.to_dict()))
+        os.replace(tmp, path)  # atomic: concurrent workers never read half a file
+    except OSError:  # a read-only cache folder: the result is still returned, just not kept
+        pass
+
+
 @lru_cache(maxsize=4096)
 def classify_cached(vehicle: str, geometry: str, w: tuple[float, ...], u_max: float | None) -> Classification:
-    """:func:`classify` of effectiveness ``w`` on a named vehicle (``u_max`` None = its limit)."""
+    """:func:`classify` of effectiveness ``w`` on a named vehicle (``u_max`` None = its limit).
+
+    Kept in memory and on disk: the relaxed-hover search of a set without a level hover costs
+    about 0.2 s (SLSQP multistart), which every sweep worker would otherwise pay again for the
+    same sets (docs/campaigns.md, Speed). The disk copy is the JSON of the result (floats
+    round-trip exactly); ``OCTOFTC_CLASSIFY_CACHE=0`` turns it off."""
     B, weight, u_lim, veh = _vehicle(vehicle, geometry)
-    return classify(B, np.asarray(w), weight, u_lim if u_max is None else u_max, vehicle=veh, geometry=geometry)
+    lim = u_lim if u_max is None else u_max
+    use_disk = os.environ.get("OCTOFTC_CLASSIFY_CACHE", "1") != "0"
+    path = _disk_path(veh, geometry, w, lim) if use_disk else None
+    if path is not None:
+        hit = _disk_load(path)
+        if hit is not None:
+            return hit
+    c = classify(B, np.asarray(w), weight, lim, vehicle=veh, geometry=geometry)
+    if path is not None:
+        _disk_store(path, c)
+    return c
 
 
 def classify_scenario(sc) -> Classification:

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from numba.typed import List
 
 from .._numba import JIT_DISABLED, bound_entry
 from ..allocation.modes import MODE_FULL, MODE_NO_YAW, MODES, control_mode
@@ -187,11 +186,13 @@ def _context(prep: Prepared, seed: int) -> L.Context:
 
 
 def _typed_list(contexts):
+    """The contexts in the container :func:`octoftc.sim.loop.advance` flies (a typed List built
+    by cached kernels, :func:`~octoftc.sim.loop.context_list`; a plain list without the JIT)."""
     if JIT_DISABLED:
         return list(contexts)
-    lst = List()
-    for c in contexts:
-        lst.append(c)
+    lst = L.context_list(contexts[0])
+    for c in contexts[1:]:
+        L.context_list_append(lst, c)
     return lst
 
 

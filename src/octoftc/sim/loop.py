@@ -19,6 +19,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba.typed import List
 
 from .._numba import inline_kernel, kernel
 from ..allocation.modes import decide_mode
@@ -437,3 +438,22 @@ def advance(contexts, n_steps, u_ext, external):
         if m == 0:
             flown0 = flown
     return flown0
+
+
+@kernel
+def context_list(c):
+    """A ``numba.typed.List`` holding context ``c`` (the container :func:`advance` flies).
+
+    Built in compiled code so that the list's methods for the context's type are compiled
+    once and kept in the disk cache: ``numba.typed.List.append`` from Python compiles them
+    afresh in every process (not cached by Numba; about 4 s for the loop's context type,
+    docs/benchmarks/loop_stages.md)."""
+    lst = List()
+    lst.append(c)
+    return lst
+
+
+@kernel
+def context_list_append(lst, c):
+    """Append context ``c`` (of the list's item type) to a list made by :func:`context_list`."""
+    lst.append(c)
