@@ -76,7 +76,28 @@ def main():
     ap.add_argument("--kinds", default="kalman,smo")
     ap.add_argument("--calls", type=int, default=100_000)
     ap.add_argument("--update", action="store_true", help="also time kalman's measurement update alone")
+    ap.add_argument("--in-loop", action="store_true",
+                    help="also fly Case 1 (65 s, wind and noise, metrics only) with each kind and with the oracle: "
+                         "the per-step difference is what the detector adds to the closed loop")
     a = ap.parse_args()
+    if a.in_loop:
+        from octoftc.sim.engine import simulate
+
+        def per_step(kind):
+            sc = builtin_scenario("case1").with_(log_every=0, fdi={"kind": kind})
+            simulate(sc.with_(duration_s=0.01))
+            best = 1e9
+            for _ in range(3):
+                t0 = time.process_time()
+                r = simulate(sc)
+                best = min(best, (time.process_time() - t0) / r.steps)
+            return best * 1e6
+
+        base = per_step("oracle")
+        print(f"{'oracle':15s} Case 1 in the loop: {base:.3f} us/step")
+        for kind in a.kinds.split(","):
+            us = per_step(kind)
+            print(f"{kind:15s} Case 1 in the loop: {us:.3f} us/step, adds {us - base:+.3f} us/step to the oracle's loop")
     for kind in a.kinds.split(","):
         sc = builtin_scenario("case1").with_(log_every=0, fdi={"kind": kind})
         c = E._context(E.prepare(sc), 1)

@@ -72,3 +72,63 @@ def bound_entry(dispatcher, *args):
     if sig not in dispatcher.overloads:
         dispatcher.compile(sig)
     return dispatcher.overloads[sig].entry_point
+
+
+def borrowed(x):
+    """``x`` with every array inside it (and every random generator) *borrowed*: the same data,
+    shapes and strides, but no reference count of its own (a NULL meminfo), recursively through
+    tuples and NamedTuples. The type is unchanged, so every kernel compiles exactly as before.
+
+    Why: Numba reference-counts each array (and each record of arrays) that a compiled function
+    binds, passes or receives, with an atomic add on the array's meminfo, and its pruning pass
+    removes a pair only when nothing lies between them. In the closed loop that was a quarter of
+    a step's time (docs/benchmarks/loop_stages.md). ``NRT_incref`` returns at once for a NULL
+    meminfo, so on borrowed arrays each of those operations is a test and a return.
+
+    Only for values whose owner outlives every use of the borrowed copy: the loop borrows its
+    context, which the caller's typed List keeps alive for the whole call. A borrowed array must
+    not be returned to Python or stored beyond the call. With the JIT disabled this is the
+    identity (Python counts its references itself)."""
+    return x
+
+
+if not JIT_DISABLED:
+    from numba.core import cgutils, ir_utils, types
+    from numba.extending import intrinsic, overload
+
+    def _borrow_value(context, builder, ty, val):
+        if isinstance(ty, types.Array):
+            ary = context.make_array(ty)(context, builder, value=val)
+            ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+            ary.parent = cgutils.get_null_value(ary.parent.type)
+            return ary._getvalue()
+        if isinstance(ty, types.NumPyRandomGeneratorType):
+            gen = cgutils.create_struct_proxy(ty)(context, builder, value=val)
+            gen.meminfo = cgutils.get_null_value(gen.meminfo.type)
+            gen.parent = cgutils.get_null_value(gen.parent.type)
+            return gen._getvalue()
+        if isinstance(ty, types.BaseTuple):
+            items = [_borrow_value(context, builder, t, builder.extract_value(val, i)) for i, t in enumerate(ty.types)]
+            return context.make_tuple(builder, ty, items)
+        context.nrt.incref(builder, ty, val)  # anything else: returned as a new reference, as usual
+        return val
+
+    @intrinsic
+    def _borrowed(typingctx, x):
+        def codegen(context, builder, sig, args):
+            return _borrow_value(context, builder, sig.args[0], args[0])
+
+        return x(x), codegen
+
+    @overload(borrowed)
+    def _borrowed_overload(x):
+        return lambda x: _borrowed(x)
+
+    def _borrowed_aliases(lhs, args, alias_map, arg_aliases):
+        # The result shares every array of its argument. Without this, Numba's alias analysis
+        # (numba.core.ir_utils.find_potential_aliases, used by the dead-code elimination that
+        # runs after a stage is inlined) takes a write to a borrowed array for a write to a
+        # fresh local that nobody reads, and removes it (seen: the FDI report never written).
+        ir_utils._add_alias(lhs, args[0].name, alias_map, arg_aliases)
+
+    ir_utils.alias_func_extensions[("borrowed", __name__)] = _borrowed_aliases

@@ -167,7 +167,7 @@ def _new_state(prep: Prepared, seed: int) -> L.LoopState:
         meas=_measured_at_hover(prep), report=new_report(n), mode_version=i64(-1), ref=np.zeros(11),
         cout=new_controller_output(), u=np.zeros(n), u_app=np.zeros(n), speed_rpm=np.zeros(n), speed_act=np.zeros(n),
         w_true=np.ones(n), w_plant=np.ones(n), telem_buf=np.zeros((lp.telem.delay + 1, n)), f5=np.zeros(5),
-        acc=R.new_accumulators(n), clip=np.zeros(n, np.int64), log=np.full((prep.n_log, prep.n_channels), np.nan),
+        acc=R.new_accumulators(n), clip=np.zeros(n, np.int64), log=np.empty((prep.n_log, prep.n_channels)),
         i_log=i64(0))
 
 
@@ -377,8 +377,10 @@ class Simulator:
         sc = self.scenario
         status = int(ls.status[0])
         failure = _failure(sc, status, float(ls.fail_t[0]), int(ls.fail_idx[0]), float(ls.fail_val[0]))
+        # an ended run's log rows can no longer change (reset makes a new buffer): shared, not copied
+        log = self.log.copy() if status == L.RUNNING else self.log
         return SimResult(scenario=sc, vehicle=self.vehicle, completed=status == L.DONE, failure=failure,
-                         log=self.log.copy(), channels=self.channels, raw_metrics=ls.acc.copy(),
+                         log=log, channels=self.channels, raw_metrics=ls.acc.copy(),
                          clip_count=ls.clip.copy(), report=self.report, wall_time_s=self.wall_time_s,
                          steps=int(ls.k[0]), compile_time_s=self.compile_time_s, partial=status == L.RUNNING,
                          extra={"wind_spec": self.prepared.wind_spec.to_dict()})

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.typed import List
 
-from .._numba import inline_kernel, kernel
+from .._numba import borrowed, inline_kernel, kernel
 from ..allocation.modes import decide_mode
 from ..environment.dryden import DrydenDiscrete, dryden_step
 from ..plant.dynamics import PlantParams, RK4Work, dcm_body_from_earth, motor_lag_step, rk4_step, rotor_forces
@@ -113,7 +113,7 @@ class LoopState(NamedTuple):
     f5: np.ndarray  # (5,)
     acc: np.ndarray  # metric accumulators (records.ACCUMULATORS)
     clip: np.ndarray  # (n,) int64
-    log: np.ndarray  # (N, C)
+    log: np.ndarray  # (N, C): rows [0, i_log) written, the rest never read (np.empty)
     i_log: np.ndarray  # (1,) int64
 
 
@@ -157,16 +157,17 @@ def actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant):
 
 
 @inline_kernel
-def _run(c, n_steps, u_ext, external):
-    """Fly up to ``n_steps`` steps of dt of context ``c``; returns the steps flown.
+def _run(context, n_steps, u_ext, external):
+    """Fly up to ``n_steps`` steps of dt of ``context``; returns the steps flown.
 
     The step body is written inline in the loop: a call per step would pass the whole
     context by value and reference-count each of its arrays every step (about 2 us).
     """
-    # Every record and array is bound once, before the loop: taking an array (or a record
-    # of arrays) out of a record inside the loop costs a reference-count pair per array per
-    # step (atomic operations: a quarter to a third of the step's time,
-    # docs/benchmarks/loop_stages.md).
+    # The context is borrowed (octoftc._numba.borrowed: its arrays without reference counts;
+    # the caller's list owns them for the whole call), and every record and array is bound once,
+    # before the loop: each array a stage binds or passes is otherwise an atomic reference-count
+    # pair per step (a quarter of the step's time before, docs/benchmarks/loop_stages.md).
+    c = borrowed(context)
     lp = c.lp
     S = c.ls
     P = lp.P
