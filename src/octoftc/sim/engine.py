@@ -186,8 +186,9 @@ def _context(prep: Prepared, seed: int) -> L.Context:
 
 
 def _typed_list(contexts):
-    """The contexts in the container :func:`octoftc.sim.loop.advance` flies (a typed List built
-    by cached kernels, :func:`~octoftc.sim.loop.context_list`; a plain list without the JIT)."""
+    """The contexts in the container :func:`octoftc.sim.loop.advance` flies (a typed List of
+    borrowed copies built by cached kernels, :func:`~octoftc.sim.loop.context_list`: the caller
+    keeps ``contexts`` alive as long as the list; a plain list without the JIT)."""
     if JIT_DISABLED:
         return list(contexts)
     lst = L.context_list(contexts[0])

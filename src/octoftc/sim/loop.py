@@ -443,18 +443,23 @@ def advance(contexts, n_steps, u_ext, external):
 
 @kernel
 def context_list(c):
-    """A ``numba.typed.List`` holding context ``c`` (the container :func:`advance` flies).
+    """A ``numba.typed.List`` holding a *borrowed* copy of context ``c`` (the container
+    :func:`advance` flies): the caller must keep ``c`` itself alive as long as the list
+    (Simulator, BatchSimulator and the environments' core do: they own the contexts).
 
-    Built in compiled code so that the list's methods for the context's type are compiled
-    once and kept in the disk cache: ``numba.typed.List.append`` from Python compiles them
-    afresh in every process (not cached by Numba; about 4 s for the loop's context type,
-    docs/benchmarks/loop_stages.md)."""
+    Borrowed (:func:`octoftc._numba.borrowed`) so that taking a context out of the list, once
+    per context per call of :func:`advance`, does not reference-count its hundred-odd arrays
+    (about 2 us a call). Built in compiled code so that the list's methods for the context's
+    type are compiled once and kept in the disk cache: ``numba.typed.List.append`` from
+    Python compiles them afresh in every process (not cached by Numba; about 4 s for the
+    loop's context type, docs/benchmarks/loop_stages.md)."""
     lst = List()
-    lst.append(c)
+    lst.append(borrowed(c))
     return lst
 
 
 @kernel
 def context_list_append(lst, c):
-    """Append context ``c`` (of the list's item type) to a list made by :func:`context_list`."""
-    lst.append(c)
+    """Append a borrowed copy of context ``c`` (of the list's item type; the caller keeps
+    ``c`` alive) to a list made by :func:`context_list`."""
+    lst.append(borrowed(c))
