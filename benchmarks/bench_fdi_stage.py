@@ -32,9 +32,15 @@ except ImportError:  # a tree without it (the comparison with an older checkout)
     measurement_update = None
 from octoftc.sim.registry import fdi_step
 
+try:
+    from octoftc._numba import borrowed
+except ImportError:  # an older tree: nothing borrowed
+    borrowed = numba.njit(lambda x: x)
+
 
 @numba.njit
-def drive(c, n):
+def drive(context, n):
+    c = borrowed(context)  # as the loop runs it (no atomic reference counts on its arrays)
     ls = c.ls
     for _ in range(n):
         fdi_step(c.fp, c.fs, 15.0, 0.001, ls.meas, ls.meas.u_last, ls.report)

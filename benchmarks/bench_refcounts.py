@@ -9,7 +9,9 @@ kind, a driver that calls the stage once per loop iteration and one that calls i
 difference of the ``NRT_incref`` call sites in their optimised LLVM IR is the count one call
 adds to the loop, plus the sites in the kind's own step function where it is a called kernel
 (static counts: a site inside a loop counts once; the kernels a step calls are not counted). It also times the
-one-call driver (ns per call, best of 5, CPU time).
+one-call driver (ns per call, best of 5, CPU time). The drivers borrow the context, as the loop does
+(``octoftc._numba.borrowed``): the sites are still there, but on arrays without a meminfo each one is a
+test and a return instead of an atomic operation.
 
 Usage: PYTHONPATH=src python benchmarks/bench_refcounts.py [--stage controller|fdi|allocation] [--json FILE]
 
@@ -28,6 +30,7 @@ import time
 
 import numba
 
+from octoftc._numba import borrowed
 from octoftc.plant.dynamics import rk4_step
 from octoftc.scenarios.builtin import builtin_scenario
 from octoftc.sim import engine as E
@@ -35,14 +38,16 @@ from octoftc.sim.registry import ALLOCATORS, CONTROLLERS, FDI_KINDS, allocator_s
 
 
 @numba.njit
-def ctrl1(c, n):
+def ctrl1(context, n):
+    c = borrowed(context)  # as the loop runs it
     ls = c.ls
     for _ in range(n):
         controller_step(c.cp, c.cs, 15.0, 0.001, ls.meas, ls.ref, ls.report, ls.cout)
 
 
 @numba.njit
-def ctrl2(c, n):
+def ctrl2(context, n):
+    c = borrowed(context)  # as the loop runs it
     ls = c.ls
     for _ in range(n):
         controller_step(c.cp, c.cs, 15.0, 0.001, ls.meas, ls.ref, ls.report, ls.cout)
@@ -50,7 +55,8 @@ def ctrl2(c, n):
 
 
 @numba.njit
-def alloc1(c, n):
+def alloc1(context, n):
+    c = borrowed(context)  # as the loop runs it
     ls = c.ls
     s = 0
     for _ in range(n):
@@ -59,7 +65,8 @@ def alloc1(c, n):
 
 
 @numba.njit
-def alloc2(c, n):
+def alloc2(context, n):
+    c = borrowed(context)  # as the loop runs it
     ls = c.ls
     s = 0
     for _ in range(n):
@@ -69,14 +76,16 @@ def alloc2(c, n):
 
 
 @numba.njit
-def fdi1(c, n):
+def fdi1(context, n):
+    c = borrowed(context)  # as the loop runs it
     ls = c.ls
     for _ in range(n):
         fdi_step(c.fp, c.fs, 15.0, 0.001, ls.meas, ls.meas.u_last, ls.report)
 
 
 @numba.njit
-def fdi2(c, n):
+def fdi2(context, n):
+    c = borrowed(context)  # as the loop runs it
     ls = c.ls
     for _ in range(n):
         fdi_step(c.fp, c.fs, 15.0, 0.001, ls.meas, ls.meas.u_last, ls.report)
@@ -84,14 +93,16 @@ def fdi2(c, n):
 
 
 @numba.njit
-def plant1(c, n):
+def plant1(context, n):
+    c = borrowed(context)  # as the loop runs it
     ls = c.ls
     for _ in range(n):
         rk4_step(ls.x, ls.u_app, ls.w_plant, ls.wind_b, c.lp.P, 0.001, ls.work, ls.xn)
 
 
 @numba.njit
-def plant2(c, n):
+def plant2(context, n):
+    c = borrowed(context)  # as the loop runs it
     ls = c.ls
     for _ in range(n):
         rk4_step(ls.x, ls.u_app, ls.w_plant, ls.wind_b, c.lp.P, 0.001, ls.work, ls.xn)
