@@ -182,31 +182,36 @@ def test_decision_asserted_total_is_immediate_latched_and_cleared():
     assert list(rep.w) == [1.0, 0.0, 1.0] and rep.version[0] == 1
 
 
-def _loop_flight(events, wind="moderate", seed=5, duration=3.0, **fdi):
+def _loop_flight(events, wind="moderate", seed=5, duration=3.0, kind="kalman", **fdi):
     sc = builtin_scenario("case1").with_(**{
-        "fdi": {"kind": "kalman", **fdi}, "faults": {"events": events}, "wind.preset": wind, "log_every": 0,
+        "fdi": {"kind": kind, **fdi}, "faults": {"events": events}, "wind.preset": wind, "log_every": 0,
         "duration_s": duration, "seed": seed, "trajectory.climb_s": 1.0, "trajectory.z_des_m": -1.0})
     return simulate(sc)
 
 
+@pytest.mark.parametrize("kind", ["kalman", "smo"])
 @pytest.mark.parametrize("rotor", [1, 6])
-def test_kalman_fast_total_loss_test_in_the_loop(rotor):
+def test_fast_total_loss_test_in_the_loop(kind, rotor):
     """A total loss is reported within 2 steps of the first data it touches (the fast test on
-    the unfiltered residual), to the right rotor; disabling the test leaves the filtered path
-    (more than 10 ms)."""
+    the unfiltered residual, residual.total_loss_test, shared by kalman and smo), to the right
+    rotor; disabling the test leaves the filtered path (more than 10 ms)."""
     ev = [{"rotor": rotor, "onset_s": ONSET, "effectiveness": 0.0}]
-    r = _loop_flight(ev)
+    r = _loop_flight(ev, kind=kind)
     (e,) = r.metrics["fdi"]["events"]
     assert r.completed and e["isolated_correctly"] and e["delay_s"] <= 0.0025, e
     assert r.metrics["fdi_false_alarms"] == 0 and r.report["w"][rotor - 1] == 0.0
-    (e0,) = _loop_flight(ev, total_glr=0.0).metrics["fdi"]["events"]
+    (e0,) = _loop_flight(ev, kind=kind, total_glr=0.0).metrics["fdi"]["events"]
     assert e0["isolated_correctly"] and e0["delay_s"] > 0.01, e0
 
 
-def test_kalman_fast_test_leaves_partial_losses_to_the_filter():
+@pytest.mark.parametrize("kind", ["kalman"])
+def test_fast_test_leaves_partial_losses_to_the_filter(kind):
     """A loss to 0.5 is not a total loss for the fast test (the one-step fit stays above
-    w_total): it is reported partial, near 0.5, never 0."""
-    r = _loop_flight([{"rotor": 3, "onset_s": ONSET, "effectiveness": 0.5}], wind="paper-indoor", duration=3.5)
+    w_total): it is reported partial, near 0.5, never 0. (Not smo: its adaptive law takes this
+    flight's loss to 0 with or without the fast test, the known "reported at the wrong level"
+    case of docs/fdi.md.)"""
+    r = _loop_flight([{"rotor": 3, "onset_s": ONSET, "effectiveness": 0.5}], wind="paper-indoor", duration=3.5,
+                     kind=kind)
     (e,) = r.metrics["fdi"]["events"]
     assert e["isolated_correctly"] and e["delay_s"] <= 0.5
     assert abs(r.report["w"][2] - 0.5) <= 0.06, r.report

@@ -55,19 +55,17 @@ rotor commanded at 0 rpm shows nothing to either path.
 
 from __future__ import annotations
 
-from ..scenarios.stage_config import StageConfig
-
 import math
 from typing import NamedTuple
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import (FrontParams, FrontState, build_front, front_step, init_front, isolation_fits, reset_front,
-                       single_rotor_fit)
+from .residual import (FrontParams, FrontState, TotalLossTestConfig, build_front, front_step, init_front,
+                       isolation_fits, reset_front, total_loss_params, total_loss_test)
 
 KIND = "kalman"
 
@@ -77,8 +75,9 @@ def _f(lo, hi, default, desc, lo_open=True):
         Field(default, ge=lo, le=hi, allow_inf_nan=False, description=desc)
 
 
-class Config(StageConfig):
-    """``[fdi]`` table of ``kind = "kalman"``."""
+class Config(TotalLossTestConfig):
+    """``[fdi]`` table of ``kind = "kalman"`` (with the fast total-loss test's fields,
+    :class:`~octoftc.estimation.residual.TotalLossTestConfig`)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -105,14 +104,6 @@ class Config(StageConfig):
     telemetry_dwell_s: float = _f(0.0, 1.0, 0.02, "persistence of the telemetry deficit [s]", lo_open=False)
     telemetry_delay_s: float = _f(0.0, 0.5, 0.003, "the command is delayed by this to align it with the telemetry [s]",
                                   lo_open=False)
-    total_glr: float = _f(0.0, 1e12, 200.0, "fast total-loss test: chi-square of the unfiltered residual a single "
-                          "rotor's loss must explain (0 disables the test)", lo_open=False)
-    total_fit_min: float = _f(0.0, 1.0, 0.8, "fast total-loss test: share of the unfiltered chi-square that rotor must explain")
-    total_dwell_s: float = _f(0.0, 0.1, 0.002, "fast total-loss test: persistence [s] (1 step = the first data the fault "
-                              "touches)", lo_open=False)
-    sigma_raw_F_N: float = _f(0.0, 100.0, 0.94, "noise std of the unfiltered F_z row [N] (m sqrt(2) sigma_W / dt, D4)")
-    sigma_raw_LM_Nm: float = _f(0.0, 10.0, 0.011, "noise std of the unfiltered L and M rows [N m] (I sqrt(2) sigma_pq / dt)")
-    sigma_raw_N_Nm: float = _f(0.0, 10.0, 0.014, "noise std of the unfiltered N row [N m] (Izz sqrt(2) sigma_r / dt)")
     decision: DecisionConfig = DecisionConfig()
 
 
@@ -187,10 +178,7 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
                   dt / (config.tau_var_s + dt), config.bias_freeze, dt / (config.tau_telemetry_s + dt),
                   int(round(config.telemetry_delay_s / dt)),
-                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))),
-                  np.array([config.sigma_raw_F_N, config.sigma_raw_LM_Nm, config.sigma_raw_LM_Nm,
-                            config.sigma_raw_N_Nm]) ** 2, config.total_glr, config.total_fit_min,
-                  max(1, int(math.ceil(config.total_dwell_s / dt - 1e-9))))
+                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))), *total_loss_params(config, dt))
 
 
 def r2_of(params: Params) -> np.ndarray:
@@ -347,27 +335,14 @@ def step(params, state, t, dt, meas, u_cmd, report):
                 for i in range(n):
                     s += B[j, i] * u_cmd[i] * w[i]
                 e_raw[j] = y_raw[j] - bias[j] - s
-            d_raw = state.d_raw
-            J_raw = state.J_raw
-            Er = single_rotor_fit(B, u_cmd, e_raw, state.r_inv2_raw, d_raw, J_raw)
-            rmax = 0
-            for i in range(n):
-                if J_raw[i] > J_raw[rmax]:
-                    rmax = i
-            tot_count = state.tot_count
-            rw = report.w
-            for i in range(n):
-                if (i == rmax and rw[i] > 0.0 and w[i] + d_raw[i] < params.dec.w_total
-                        and J_raw[i] > params.total_glr and J_raw[i] >= params.total_fit_min * Er):
-                    tot_count[i] += 1
-                    fast_total = True
-                else:
-                    tot_count[i] = 0
-                if tot_count[i] == params.n_total_fast:
-                    state.dec.total_now[i] = 1
-                    _inflate(P, i, params.p_isolate)
-                    for j in range(4):
-                        e_slow[j] = 0.0
+            fast_total, lost = total_loss_test(B, u_cmd, e_raw, state.r_inv2_raw, w, report.w, params.dec.w_total,
+                                               params.total_glr, params.total_fit_min, params.n_total_fast,
+                                               state.d_raw, state.J_raw, state.tot_count)
+            if lost >= 0:
+                state.dec.total_now[lost] = 1
+                _inflate(P, lost, params.p_isolate)
+                for j in range(4):
+                    e_slow[j] = 0.0
         Jm = J[imax]
         state.stat[0] = J_slow[smax]
         state.stat[1] = Jm

@@ -8,7 +8,6 @@ It reads the true fault events (it is the oracle) and nothing of the flight. A r
 
 from __future__ import annotations
 
-import math
 from typing import Literal, NamedTuple
 
 import numpy as np

@@ -29,8 +29,38 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from pydantic import Field
 
 from .._numba import inline_kernel, kernel
+from ..scenarios.stage_config import StageConfig
+
+
+
+class TotalLossTestConfig(StageConfig):
+    """The fields of the fast total-loss test (:func:`total_loss_test`) in the ``[fdi]`` table of
+    the detectors that run it (``kalman``, ``smo``; the reasoning is in the kalman docstring)."""
+
+    total_glr: float = Field(200.0, ge=0.0, le=1e12, allow_inf_nan=False, description=(
+        "fast total-loss test: chi-square of the unfiltered residual a single rotor's loss must explain "
+        "(0 disables the test)"))
+    total_fit_min: float = Field(0.8, gt=0.0, le=1.0, allow_inf_nan=False, description=(
+        "fast total-loss test: share of the unfiltered chi-square that rotor must explain"))
+    total_dwell_s: float = Field(0.002, ge=0.0, le=0.1, allow_inf_nan=False, description=(
+        "fast total-loss test: persistence [s] (1 step = the first data the fault touches)"))
+    sigma_raw_F_N: float = Field(0.94, gt=0.0, le=100.0, allow_inf_nan=False, description=(
+        "noise std of the unfiltered F_z row [N] (m sqrt(2) sigma_W / dt, D4)"))
+    sigma_raw_LM_Nm: float = Field(0.011, gt=0.0, le=10.0, allow_inf_nan=False, description=(
+        "noise std of the unfiltered L and M rows [N m] (I sqrt(2) sigma_pq / dt)"))
+    sigma_raw_N_Nm: float = Field(0.014, gt=0.0, le=10.0, allow_inf_nan=False, description=(
+        "noise std of the unfiltered N row [N m] (Izz sqrt(2) sigma_r / dt)"))
+
+
+def total_loss_params(config: TotalLossTestConfig, dt: float):
+    """(r2_raw (4,), total_glr, total_fit_min, n_total) of the test for step ``dt`` [s]: the noise
+    floors squared per row (F_z, L, M, N) and the persistence in steps (at least 1)."""
+    r2_raw = np.array([config.sigma_raw_F_N, config.sigma_raw_LM_Nm, config.sigma_raw_LM_Nm,
+                       config.sigma_raw_N_Nm]) ** 2
+    return r2_raw, config.total_glr, config.total_fit_min, max(1, int(math.ceil(config.total_dwell_s / dt - 1e-9)))
 
 
 class FrontParams(NamedTuple):
@@ -168,6 +198,44 @@ def single_rotor_fit(B, u_f, e, r_inv2, delta, J):
             delta[i] = 0.0
             J[i] = 0.0
     return E
+
+
+@inline_kernel
+def total_loss_test(B, u_cmd, e_raw, r_inv2_raw, w, rep_w, w_total, total_glr, total_fit_min, n_total,
+                    d_raw, J_raw, tot_count):
+    """The fast total-loss test on the *unfiltered* wrench residual of one step, shared by the
+    model-based detectors (``kalman``, ``smo``; the reasoning and the thresholds are in the
+    ``kalman`` module docstring).
+
+    e_raw (4,) = the first-difference rotor wrench minus the model with the detector's estimate w
+    (n,) and its wind bias; r_inv2_raw (4,) = 1 / (its noise floor + running variance). Rotor i
+    counts a step when it is the argmax of the single-rotor chi-square J_raw
+    (:func:`single_rotor_fit` with the commands ``u_cmd``), is not reported lost yet
+    (``rep_w[i] > 0``), its one-step estimate w_i + delta_i is below the decision layer's
+    ``w_total``, J_raw,i > ``total_glr`` and J_raw,i >= ``total_fit_min`` x the step's chi-square.
+
+    Returns (counting, declared): whether any rotor counted this step, and the rotor whose count
+    reached ``n_total`` steps in a row this step (-1 if none): the detector then asserts TOTAL
+    (``DecisionState.total_now``) and adapts its own estimate.
+    """
+    n = w.shape[0]
+    Er = single_rotor_fit(B, u_cmd, e_raw, r_inv2_raw, d_raw, J_raw)
+    rmax = 0
+    for i in range(n):
+        if J_raw[i] > J_raw[rmax]:
+            rmax = i
+    counting = False
+    declared = -1
+    for i in range(n):
+        if (i == rmax and rep_w[i] > 0.0 and w[i] + d_raw[i] < w_total
+                and J_raw[i] > total_glr and J_raw[i] >= total_fit_min * Er):
+            tot_count[i] += 1
+            counting = True
+        else:
+            tot_count[i] = 0
+        if tot_count[i] == n_total:
+            declared = i
+    return counting, declared
 
 
 @kernel

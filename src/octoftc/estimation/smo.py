@@ -35,18 +35,16 @@ pairs of opposite same-spin rotors are indistinguishable; telemetry isolates ``m
 
 from __future__ import annotations
 
-from ..scenarios.stage_config import StageConfig
-
 import math
 from typing import NamedTuple
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import isolation_fits
+from .residual import TotalLossTestConfig, isolation_fits, total_loss_params, total_loss_test
 
 KIND = "smo"
 
@@ -56,8 +54,9 @@ def _f(lo, hi, default, desc, lo_open=True):
         Field(default, ge=lo, le=hi, allow_inf_nan=False, description=desc)
 
 
-class Config(StageConfig):
-    """``[fdi]`` table of ``kind = "smo"``."""
+class Config(TotalLossTestConfig):
+    """``[fdi]`` table of ``kind = "smo"`` (with the fast total-loss test's fields,
+    :class:`~octoftc.estimation.residual.TotalLossTestConfig`)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -113,6 +112,10 @@ class Params(NamedTuple):
     n_iso: int
     tel_on: float
     dec: DecisionParams
+    r2_raw: np.ndarray  # (4,) floor of the unfiltered residual's variance per row
+    total_glr: float
+    total_fit_min: float
+    n_total_fast: int
 
 
 class State(NamedTuple):
@@ -137,6 +140,13 @@ class State(NamedTuple):
     lock: np.ndarray  # (2,) int64: [steps left, locked rotor]
     stat: np.ndarray  # (2,) [J_slow max, J max]
     dec: DecisionState
+    z_prev: np.ndarray  # (4,) measured momenta of the last step (fast total-loss test)
+    e_raw: np.ndarray  # (4,) unfiltered residual of the step
+    var_raw: np.ndarray  # (4,) its running variance
+    r_inv2_raw: np.ndarray  # (4,) 1 / (r2_raw + var_raw)
+    d_raw: np.ndarray  # (n,) single-rotor fits of e_raw
+    J_raw: np.ndarray  # (n,)
+    tot_count: np.ndarray  # (n,) int64 dwell counters of the fast total-loss test
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -151,7 +161,7 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   min(1.0, dt / config.tau_track_s), int(round(config.lock_s / dt)), r2, config.glr_threshold,
                   config.glr_slow_threshold, config.fit_min,
                   max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
-                  build_decision(config.decision, dt))
+                  build_decision(config.decision, dt), *total_loss_params(config, dt))
 
 
 def init_state(params: Params) -> State:
@@ -160,7 +170,7 @@ def init_state(params: Params) -> State:
     zi = np.zeros(n, np.int64)
     return State(z4(), z4(), z4(), z4(), z4(), z4(), 1.0 / params.r2, z4(), z4(), np.ones(n), np.zeros(n),
                  np.zeros(n), np.zeros(n), np.zeros(n), zi.copy(), zi.copy(), zi.copy(), np.zeros(1, np.int64), np.zeros(2, np.int64), np.zeros(2),
-                 init_decision(params.dec, n))
+                 init_decision(params.dec, n), z4(), z4(), z4(), 1.0 / params.r2_raw, np.zeros(n), np.zeros(n), zi.copy())
 
 
 @kernel
@@ -180,6 +190,13 @@ def reset(params, state):
     state.started[0] = 0
     state.lock[:] = 0
     state.stat[:] = 0.0
+    for a in (state.z_prev, state.e_raw, state.var_raw):
+        a[:] = 0.0
+    for j in range(4):
+        state.r_inv2_raw[j] = 1.0 / params.r2_raw[j]
+    state.d_raw[:] = 0.0
+    state.J_raw[:] = 0.0
+    state.tot_count[:] = 0
     reset_decision(params.dec, state.dec)
 
 
@@ -216,9 +233,39 @@ def step(params, state, t, dt, meas, u_cmd, report):
     z = state.e  # scratch: measured momenta
     if state.started[0] == 0:
         _momenta_and_known(params, meas.x, meas.rotor_rpm, u_cmd, state.z_hat, state.f0)
+        for j in range(4):
+            state.z_prev[j] = state.z_hat[j]
         state.started[0] = 1
         decide(params.dec, state.dec, w, t, report)
         return
+    # fast total-loss test (residual.total_loss_test): the first-difference wrench of the measured
+    # momenta over the last step, minus the model with w_est (known terms f0 of the step's start,
+    # the rotors' B diag(u) w) and the wind bias of nu_eq
+    fast_total = False
+    lost = -1
+    if params.total_glr > 0.0:
+        e_raw = state.e_raw
+        zp = state.z_prev
+        zr0 = params.mass * meas.x[5]
+        zr1 = params.Ixx * meas.x[6]
+        zr2 = params.Iyy * meas.x[7]
+        zr3 = params.Izz * meas.x[8]
+        e_raw[0] = (zr0 - zp[0]) / dt
+        e_raw[1] = (zr1 - zp[1]) / dt
+        e_raw[2] = (zr2 - zp[2]) / dt
+        e_raw[3] = (zr3 - zp[3]) / dt
+        zp[0] = zr0
+        zp[1] = zr1
+        zp[2] = zr2
+        zp[3] = zr3
+        for j in range(4):
+            s = state.f0[j] + state.bias[j]
+            for i in range(n):
+                s += B[j, i] * u_cmd[i] * w[i]
+            e_raw[j] -= s
+        fast_total, lost = total_loss_test(B, u_cmd, e_raw, state.r_inv2_raw, w, report.w, params.dec.w_total,
+                                           params.total_glr, params.total_fit_min, params.n_total_fast,
+                                           state.d_raw, state.J_raw, state.tot_count)
     # propagate z_hat over the last step with the injection and known terms of its start
     for j in range(4):
         s = state.f0[j] + state.nu[j]
@@ -282,13 +329,29 @@ def step(params, state, t, dt, meas, u_cmd, report):
                 state.active[i] = 0
         if state.iso_count[i] > 0:
             isolating = True
+    if lost >= 0:
+        # declared lost by the fast test: TOTAL at once (decision layer), the observer's model
+        # without that rotor, and no other rotor isolated for lock_s
+        state.dec.total_now[lost] = 1
+        w[lost] = 0.0
+        state.active[lost] = 1
+        state.lock[0] = params.n_lock
+        state.lock[1] = lost
+        for j in range(4):
+            state.nu_slow[j] = 0.0
     if state.lock[0] > 0:
         state.lock[0] -= 1
+    if fast_total:
+        isolating = True
     if not isolating:
         for j in range(4):
             state.bias[j] += params.a_bias * e[j]
             state.var[j] += params.a_var * (e[j] * e[j] - state.var[j])
             state.r_inv2[j] = 1.0 / (params.r2[j] + state.var[j])
+            if params.total_glr > 0.0:
+                er = state.e_raw[j]
+                state.var_raw[j] += params.a_var * (er * er - state.var_raw[j])
+                state.r_inv2_raw[j] = 1.0 / (params.r2_raw[j] + state.var_raw[j])
     for i in range(n):
         state.dec.score[i] = state.J[i]
     decide(params.dec, state.dec, w, t, report)
