@@ -65,7 +65,8 @@ from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
 from .residual import (FrontParams, FrontState, TotalLossTestConfig, build_front, front_step, init_front,
-                       isolation_fits, reset_front, total_loss_params, total_loss_test)
+                       isolation_fits, reset_front, TotalLossParams, TotalLossState, build_total_loss, init_total_loss,
+                       reset_total_loss, total_loss_test, total_loss_variance)
 
 KIND = "kalman"
 
@@ -129,10 +130,7 @@ class Params(NamedTuple):
     a_tel: float
     n_tel_delay: int
     n_tel: int
-    r2_raw: np.ndarray  # (4,) floor of the unfiltered residual's variance per row
-    total_glr: float
-    total_fit_min: float
-    n_total_fast: int
+    tl: TotalLossParams  # the fast total-loss test
 
 
 class State(NamedTuple):
@@ -158,12 +156,7 @@ class State(NamedTuple):
     tel_den: np.ndarray  # (n,) low-passed command
     ubuf: np.ndarray  # (n_tel_delay + 1, n) ring of past commands (telemetry alignment)
     k: np.ndarray  # (1,) int64 step counter
-    e_raw: np.ndarray  # (4,) unfiltered innovation (fast total-loss test)
-    var_raw: np.ndarray  # (4,) its running variance
-    r_inv2_raw: np.ndarray  # (4,) 1 / (r2_raw + var_raw)
-    d_raw: np.ndarray  # (n,) single-rotor fits of e_raw
-    J_raw: np.ndarray  # (n,)
-    tot_count: np.ndarray  # (n,) int64 dwell counters of the fast total-loss test
+    tl: TotalLossState  # the fast total-loss test (e_raw: the unfiltered innovation)
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -178,7 +171,7 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
                   dt / (config.tau_var_s + dt), config.bias_freeze, dt / (config.tau_telemetry_s + dt),
                   int(round(config.telemetry_delay_s / dt)),
-                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))), *total_loss_params(config, dt))
+                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))), build_total_loss(config, dt))
 
 
 def r2_of(params: Params) -> np.ndarray:
@@ -192,7 +185,7 @@ def init_state(params: Params) -> State:
                  np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
                  np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4),
                  np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64),
-                 np.zeros(4), np.zeros(4), 1.0 / params.r2_raw, np.zeros(n), np.zeros(n), z.copy())
+                 init_total_loss(params.tl, n))
 
 
 @kernel
@@ -223,12 +216,7 @@ def reset(params, state):
     state.k[0] = 0
     for j in range(4):
         state.r_inv2[j] = 1.0 / params.r2[j]
-        state.r_inv2_raw[j] = 1.0 / params.r2_raw[j]
-    state.e_raw[:] = 0.0
-    state.var_raw[:] = 0.0
-    state.d_raw[:] = 0.0
-    state.J_raw[:] = 0.0
-    state.tot_count[:] = 0
+    reset_total_loss(params.tl, state.tl)
 
 
 @inline_kernel
@@ -327,17 +315,15 @@ def step(params, state, t, dt, meas, u_cmd, report):
         E, Es, imax, smax = isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow)
         # fast total-loss test on the unfiltered residual of this step (module docstring)
         fast_total = False
-        if params.total_glr > 0.0:
+        if params.tl.glr > 0.0:
             y_raw = fs.y_raw
-            e_raw = state.e_raw
+            e_raw = state.tl.e_raw
             for j in range(4):
                 s = 0.0
                 for i in range(n):
                     s += B[j, i] * u_cmd[i] * w[i]
                 e_raw[j] = y_raw[j] - bias[j] - s
-            fast_total, lost = total_loss_test(B, u_cmd, e_raw, state.r_inv2_raw, w, report.w, params.dec.w_total,
-                                               params.total_glr, params.total_fit_min, params.n_total_fast,
-                                               state.d_raw, state.J_raw, state.tot_count)
+            fast_total, lost = total_loss_test(params.tl, state.tl, B, u_cmd, w, report.w, params.dec.w_total)
             if lost >= 0:
                 state.dec.total_now[lost] = 1
                 _inflate(P, lost, params.p_isolate)
@@ -392,15 +378,12 @@ def step(params, state, t, dt, meas, u_cmd, report):
             a_bias = params.a_bias
             a_var = params.a_var
             r2 = params.r2
-            r2_raw = params.r2_raw
             for j in range(4):
                 bias[j] += a_bias * e[j]
                 state.var[j] += a_var * (e[j] * e[j] - state.var[j])
                 r_inv2[j] = 1.0 / (r2[j] + state.var[j])
-                if params.total_glr > 0.0:
-                    er = state.e_raw[j]
-                    state.var_raw[j] += a_var * (er * er - state.var_raw[j])
-                    state.r_inv2_raw[j] = 1.0 / (r2_raw[j] + state.var_raw[j])
+            if params.tl.glr > 0.0:
+                total_loss_variance(params.tl, state.tl, a_var)
         measurement_update(P, Hm, w, Ph, r_inv2, y, bias)
         p_min = params.p_min
         score = state.dec.score

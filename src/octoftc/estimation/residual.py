@@ -55,12 +55,57 @@ class TotalLossTestConfig(StageConfig):
         "noise std of the unfiltered N row [N m] (Izz sqrt(2) sigma_r / dt)"))
 
 
-def total_loss_params(config: TotalLossTestConfig, dt: float):
-    """(r2_raw (4,), total_glr, total_fit_min, n_total) of the test for step ``dt`` [s]: the noise
-    floors squared per row (F_z, L, M, N) and the persistence in steps (at least 1)."""
+class TotalLossParams(NamedTuple):
+    """The fast total-loss test's constants (:func:`build_total_loss`)."""
+
+    r2_raw: np.ndarray  # (4,) floor of the unfiltered residual's variance per row (F_z, L, M, N)
+    glr: float  # total_glr (0 = the test is off)
+    fit_min: float  # total_fit_min
+    n_total: int  # total_dwell_s in steps (at least 1)
+
+
+class TotalLossState(NamedTuple):
+    """The fast total-loss test's state: the detector writes ``e_raw`` each step."""
+
+    e_raw: np.ndarray  # (4,) unfiltered residual of the step
+    var_raw: np.ndarray  # (4,) its running variance
+    r_inv2_raw: np.ndarray  # (4,) 1 / (r2_raw + var_raw)
+    d_raw: np.ndarray  # (n,) single-rotor fits of e_raw
+    J_raw: np.ndarray  # (n,)
+    count: np.ndarray  # (n,) int64 dwell counters
+
+
+def build_total_loss(config: TotalLossTestConfig, dt: float) -> TotalLossParams:
+    """The test's constants for step ``dt`` [s]: the noise floors squared per row and the
+    persistence in steps."""
     r2_raw = np.array([config.sigma_raw_F_N, config.sigma_raw_LM_Nm, config.sigma_raw_LM_Nm,
                        config.sigma_raw_N_Nm]) ** 2
-    return r2_raw, config.total_glr, config.total_fit_min, max(1, int(math.ceil(config.total_dwell_s / dt - 1e-9)))
+    return TotalLossParams(r2_raw, config.total_glr, config.total_fit_min,
+                           max(1, int(math.ceil(config.total_dwell_s / dt - 1e-9))))
+
+
+def init_total_loss(tp: TotalLossParams, n: int) -> TotalLossState:
+    return TotalLossState(np.zeros(4), np.zeros(4), 1.0 / tp.r2_raw, np.zeros(n), np.zeros(n), np.zeros(n, np.int64))
+
+
+@inline_kernel
+def reset_total_loss(tp, ts):
+    for j in range(4):
+        ts.r_inv2_raw[j] = 1.0 / tp.r2_raw[j]
+    ts.e_raw[:] = 0.0
+    ts.var_raw[:] = 0.0
+    ts.d_raw[:] = 0.0
+    ts.J_raw[:] = 0.0
+    ts.count[:] = 0
+
+
+@inline_kernel
+def total_loss_variance(tp, ts, a_var):
+    """Update the running variance of ``e_raw`` (while no rotor is being isolated)."""
+    for j in range(4):
+        er = ts.e_raw[j]
+        ts.var_raw[j] += a_var * (er * er - ts.var_raw[j])
+        ts.r_inv2_raw[j] = 1.0 / (tp.r2_raw[j] + ts.var_raw[j])
 
 
 class FrontParams(NamedTuple):
@@ -201,25 +246,30 @@ def single_rotor_fit(B, u_f, e, r_inv2, delta, J):
 
 
 @inline_kernel
-def total_loss_test(B, u_cmd, e_raw, r_inv2_raw, w, rep_w, w_total, total_glr, total_fit_min, n_total,
-                    d_raw, J_raw, tot_count):
+def total_loss_test(tp, ts, B, u_cmd, w, rep_w, w_total):
     """The fast total-loss test on the *unfiltered* wrench residual of one step, shared by the
     model-based detectors (``kalman``, ``smo``; the reasoning and the thresholds are in the
     ``kalman`` module docstring).
 
-    e_raw (4,) = the first-difference rotor wrench minus the model with the detector's estimate w
-    (n,) and its wind bias; r_inv2_raw (4,) = 1 / (its noise floor + running variance). Rotor i
-    counts a step when it is the argmax of the single-rotor chi-square J_raw
-    (:func:`single_rotor_fit` with the commands ``u_cmd``), is not reported lost yet
+    ``ts.e_raw`` (4,), written by the detector = the first-difference rotor wrench minus the
+    model with its estimate w (n,) and its wind bias; ``ts.r_inv2_raw`` = 1 / (its noise floor +
+    running variance). Rotor i counts a step when it is the argmax of the single-rotor chi-square
+    J_raw (:func:`single_rotor_fit` with the commands ``u_cmd``), is not reported lost yet
     (``rep_w[i] > 0``), its one-step estimate w_i + delta_i is below the decision layer's
-    ``w_total``, J_raw,i > ``total_glr`` and J_raw,i >= ``total_fit_min`` x the step's chi-square.
+    ``w_total``, J_raw,i > ``tp.glr`` and J_raw,i >= ``tp.fit_min`` x the step's chi-square.
 
     Returns (counting, declared): whether any rotor counted this step, and the rotor whose count
-    reached ``n_total`` steps in a row this step (-1 if none): the detector then asserts TOTAL
+    reached ``tp.n_total`` steps in a row this step (-1 if none): the detector then asserts TOTAL
     (``DecisionState.total_now``) and adapts its own estimate.
     """
+    d_raw = ts.d_raw
+    J_raw = ts.J_raw
+    tot_count = ts.count
+    total_glr = tp.glr
+    total_fit_min = tp.fit_min
+    n_total = tp.n_total
     n = w.shape[0]
-    Er = single_rotor_fit(B, u_cmd, e_raw, r_inv2_raw, d_raw, J_raw)
+    Er = single_rotor_fit(B, u_cmd, ts.e_raw, ts.r_inv2_raw, d_raw, J_raw)
     rmax = 0
     for i in range(n):
         if J_raw[i] > J_raw[rmax]:

@@ -44,7 +44,8 @@ from pydantic import ConfigDict, Field
 from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import TotalLossTestConfig, isolation_fits, total_loss_params, total_loss_test
+from .residual import (TotalLossParams, TotalLossState, TotalLossTestConfig, build_total_loss, init_total_loss,
+                       isolation_fits, reset_total_loss, total_loss_test, total_loss_variance)
 
 KIND = "smo"
 
@@ -112,10 +113,7 @@ class Params(NamedTuple):
     n_iso: int
     tel_on: float
     dec: DecisionParams
-    r2_raw: np.ndarray  # (4,) floor of the unfiltered residual's variance per row
-    total_glr: float
-    total_fit_min: float
-    n_total_fast: int
+    tl: TotalLossParams  # the fast total-loss test
 
 
 class State(NamedTuple):
@@ -141,12 +139,7 @@ class State(NamedTuple):
     stat: np.ndarray  # (2,) [J_slow max, J max]
     dec: DecisionState
     z_prev: np.ndarray  # (4,) measured momenta of the last step (fast total-loss test)
-    e_raw: np.ndarray  # (4,) unfiltered residual of the step
-    var_raw: np.ndarray  # (4,) its running variance
-    r_inv2_raw: np.ndarray  # (4,) 1 / (r2_raw + var_raw)
-    d_raw: np.ndarray  # (n,) single-rotor fits of e_raw
-    J_raw: np.ndarray  # (n,)
-    tot_count: np.ndarray  # (n,) int64 dwell counters of the fast total-loss test
+    tl: TotalLossState  # the fast total-loss test
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -161,7 +154,7 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   min(1.0, dt / config.tau_track_s), int(round(config.lock_s / dt)), r2, config.glr_threshold,
                   config.glr_slow_threshold, config.fit_min,
                   max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
-                  build_decision(config.decision, dt), *total_loss_params(config, dt))
+                  build_decision(config.decision, dt), build_total_loss(config, dt))
 
 
 def init_state(params: Params) -> State:
@@ -170,7 +163,7 @@ def init_state(params: Params) -> State:
     zi = np.zeros(n, np.int64)
     return State(z4(), z4(), z4(), z4(), z4(), z4(), 1.0 / params.r2, z4(), z4(), np.ones(n), np.zeros(n),
                  np.zeros(n), np.zeros(n), np.zeros(n), zi.copy(), zi.copy(), zi.copy(), np.zeros(1, np.int64), np.zeros(2, np.int64), np.zeros(2),
-                 init_decision(params.dec, n), z4(), z4(), z4(), 1.0 / params.r2_raw, np.zeros(n), np.zeros(n), zi.copy())
+                 init_decision(params.dec, n), z4(), init_total_loss(params.tl, n))
 
 
 @kernel
@@ -190,13 +183,8 @@ def reset(params, state):
     state.started[0] = 0
     state.lock[:] = 0
     state.stat[:] = 0.0
-    for a in (state.z_prev, state.e_raw, state.var_raw):
-        a[:] = 0.0
-    for j in range(4):
-        state.r_inv2_raw[j] = 1.0 / params.r2_raw[j]
-    state.d_raw[:] = 0.0
-    state.J_raw[:] = 0.0
-    state.tot_count[:] = 0
+    state.z_prev[:] = 0.0
+    reset_total_loss(params.tl, state.tl)
     reset_decision(params.dec, state.dec)
 
 
@@ -241,42 +229,36 @@ def step(params, state, t, dt, meas, u_cmd, report):
     # fast total-loss test (residual.total_loss_test): the first-difference wrench of the measured
     # momenta over the last step, minus the model with w_est (known terms f0 of the step's start,
     # the rotors' B diag(u) w) and the wind bias of nu_eq
+    zm0 = params.mass * meas.x[5]  # measured momenta now
+    zm1 = params.Ixx * meas.x[6]
+    zm2 = params.Iyy * meas.x[7]
+    zm3 = params.Izz * meas.x[8]
     fast_total = False
     lost = -1
-    if params.total_glr > 0.0:
-        e_raw = state.e_raw
+    if params.tl.glr > 0.0:
+        e_raw = state.tl.e_raw
         zp = state.z_prev
-        zr0 = params.mass * meas.x[5]
-        zr1 = params.Ixx * meas.x[6]
-        zr2 = params.Iyy * meas.x[7]
-        zr3 = params.Izz * meas.x[8]
-        e_raw[0] = (zr0 - zp[0]) / dt
-        e_raw[1] = (zr1 - zp[1]) / dt
-        e_raw[2] = (zr2 - zp[2]) / dt
-        e_raw[3] = (zr3 - zp[3]) / dt
-        zp[0] = zr0
-        zp[1] = zr1
-        zp[2] = zr2
-        zp[3] = zr3
+        e_raw[0] = (zm0 - zp[0]) / dt
+        e_raw[1] = (zm1 - zp[1]) / dt
+        e_raw[2] = (zm2 - zp[2]) / dt
+        e_raw[3] = (zm3 - zp[3]) / dt
+        zp[0] = zm0
+        zp[1] = zm1
+        zp[2] = zm2
+        zp[3] = zm3
         for j in range(4):
             s = state.f0[j] + state.bias[j]
             for i in range(n):
                 s += B[j, i] * u_cmd[i] * w[i]
             e_raw[j] -= s
-        fast_total, lost = total_loss_test(B, u_cmd, e_raw, state.r_inv2_raw, w, report.w, params.dec.w_total,
-                                           params.total_glr, params.total_fit_min, params.n_total_fast,
-                                           state.d_raw, state.J_raw, state.tot_count)
+        fast_total, lost = total_loss_test(params.tl, state.tl, B, u_cmd, w, report.w, params.dec.w_total)
     # propagate z_hat over the last step with the injection and known terms of its start
     for j in range(4):
         s = state.f0[j] + state.nu[j]
         for i in range(n):
             s += B[j, i] * u_cmd[i] * w[i]
         state.z_hat[j] += dt * s
-    # measured momenta now, known terms for the next step
-    zm0 = params.mass * meas.x[5]
-    zm1 = params.Ixx * meas.x[6]
-    zm2 = params.Iyy * meas.x[7]
-    zm3 = params.Izz * meas.x[8]
+    # known terms for the next step
     _momenta_and_known(params, meas.x, meas.rotor_rpm, u_cmd, z, state.f0)
     z[0] = zm0 - state.z_hat[0]
     z[1] = zm1 - state.z_hat[1]
@@ -348,10 +330,8 @@ def step(params, state, t, dt, meas, u_cmd, report):
             state.bias[j] += params.a_bias * e[j]
             state.var[j] += params.a_var * (e[j] * e[j] - state.var[j])
             state.r_inv2[j] = 1.0 / (params.r2[j] + state.var[j])
-            if params.total_glr > 0.0:
-                er = state.e_raw[j]
-                state.var_raw[j] += params.a_var * (er * er - state.var_raw[j])
-                state.r_inv2_raw[j] = 1.0 / (params.r2_raw[j] + state.var_raw[j])
+        if params.tl.glr > 0.0:
+            total_loss_variance(params.tl, state.tl, params.a_var)
     for i in range(n):
         state.dec.score[i] = state.J[i]
     decide(params.dec, state.dec, w, t, report)
