@@ -4,6 +4,7 @@ reference-count operations Numba left in the compiled loop body).
 Usage::
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_fdi_stage.py [--kinds kalman,smo] [--calls 100000] [--update]
+        [--in-loop] [--set update_every=4]
 
 For each detector kind, prepares the built-in ``case1`` scenario with ``[fdi] kind = KIND``
 (the engine's ``prepare`` and ``_context``: the same Params/State records the loop passes),
@@ -54,7 +55,7 @@ def drive_update(c, n):
     for _ in range(n):
         for i in range(P.shape[0]):
             P[i, i] = min(P[i, i] + c.fp.q_dt, c.fp.p_max)
-        measurement_update(P, fs.H, fs.w, fs.Ph, fs.r_inv2, fs.front.y, fs.bias)
+        measurement_update(P, fs.H, fs.w, fs.Ph, fs.r_inv2, fs.front.y, fs.bias, 1.0)
 
 
 def _best(fn, c, calls):
@@ -82,35 +83,53 @@ def main():
     ap.add_argument("--kinds", default="kalman,smo")
     ap.add_argument("--calls", type=int, default=100_000)
     ap.add_argument("--update", action="store_true", help="also time kalman's measurement update alone")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a field of the [fdi] table of every kind but the oracle (e.g. update_every=4); repeatable")
     ap.add_argument("--in-loop", action="store_true",
                     help="also fly Case 1 (65 s, wind and noise, metrics only) with each kind and with the oracle: "
-                         "the per-step difference is what the detector adds to the closed loop")
+                         "the per-step difference is what the detector adds to the closed loop. A kind may carry "
+                         "fields of its table: kalman:update_every=4")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the in-loop flights")
     a = ap.parse_args()
+    extra = {}
+    for item in a.set:
+        key, _, val = item.partition("=")
+        extra[key] = float(val) if any(c in val for c in ".e") else int(val)
+
+    def table(kind):
+        name, *fields = kind.split(":")  # kalman:update_every=4 = the kind with a field of its table
+        out = {"kind": name, **(extra if name != "oracle" else {})}
+        for item in fields:
+            key, _, val = item.partition("=")
+            out[key] = float(val) if any(c in val for c in ".e") else int(val)
+        return out
     if a.in_loop:
         from octoftc.sim.engine import simulate
 
-        def per_step(kind):
-            sc = builtin_scenario("case1").with_(log_every=0, fdi={"kind": kind})
-            simulate(sc.with_(duration_s=0.01))
-            best = 1e9
-            for _ in range(3):
+        variants = ["oracle"] + a.kinds.split(",")
+        scenarios = {v: builtin_scenario("case1").with_(log_every=0, fdi=table(v)) for v in variants}
+        for sc in scenarios.values():
+            simulate(sc.with_(duration_s=0.01))  # compile or load
+        times = {v: [] for v in variants}
+        for _ in range(a.rounds):  # interleaved, so that a slow spell of the machine hits every variant
+            for v in variants:
                 t0 = time.process_time()
-                r = simulate(sc)
-                best = min(best, (time.process_time() - t0) / r.steps)
-            return best * 1e6
-
-        base = per_step("oracle")
-        print(f"{'oracle':15s} Case 1 in the loop: {base:.3f} us/step")
-        for kind in a.kinds.split(","):
-            us = per_step(kind)
-            print(f"{kind:15s} Case 1 in the loop: {us:.3f} us/step, adds {us - base:+.3f} us/step to the oracle's loop")
+                r = simulate(scenarios[v])
+                times[v].append((time.process_time() - t0) / r.steps * 1e6)
+        base = min(times["oracle"])
+        print(f"{'oracle':15s} Case 1 in the loop: {base:.3f} us/step (best of {a.rounds})")
+        for v in variants[1:]:
+            paired = sorted(t - o for t, o in zip(times[v], times["oracle"]))
+            print(f"{v:15s} Case 1 in the loop: {min(times[v]):.3f} us/step, adds {min(times[v]) - base:+.3f} us/step "
+                  f"to the oracle's loop (best minus best; paired rounds: median {paired[len(paired) // 2]:+.3f})")
     for kind in a.kinds.split(","):
-        sc = builtin_scenario("case1").with_(log_every=0, fdi={"kind": kind})
+        sc = builtin_scenario("case1").with_(log_every=0, fdi=table(kind))
+        label, kind = kind, kind.split(":")[0]
         c = E._context(E.prepare(sc), 1)
         c.ls.u[:] = 1e7
         c.ls.meas.u_last[:] = 1e7
         ns = _best(drive, c, a.calls)
-        print(f"{kind:15s} {ns:7.1f} ns/call   increfs in the loop body: {loop_increfs(drive)}")
+        print(f"{label:15s} {ns:7.1f} ns/call   increfs in the loop body: {loop_increfs(drive)}")
         if kind == "kalman" and a.update and measurement_update is not None:
             c.fs.H[:, :] = c.fp.front.B * 1e7  # the regressor of the commands above
             print(f"{'  its update':15s} {_best(drive_update, c, a.calls):7.1f} ns/call (4 sequential scalar updates of the 8x8 P)")

@@ -9,6 +9,7 @@ driven by the report; no oracle). Flights of Case 1's manoeuvre, noise on.
             from 2 s after the last failure
 
 Usage: .venv/bin/python benchmarks/eval_fdi_loop.py --kind kalman [--seeds 10] [--healthy 100] [--json F]
+       [--set FIELD=VALUE ...]   (fields of the detector's [fdi] table, e.g. --set update_every=4)
 """
 
 from __future__ import annotations
@@ -54,11 +55,11 @@ def flyable_order(w_final):
 
 
 def _fly(args):
-    kind, wind, seed, events, duration, after = args
+    kind, wind, seed, events, duration, after, extra = args
     from octoftc.scenarios.builtin import builtin_scenario
     from octoftc.sim.engine import simulate
 
-    sc = builtin_scenario("case1").with_(duration_s=duration, log_every=0, seed=seed, fdi={"kind": kind},
+    sc = builtin_scenario("case1").with_(duration_s=duration, log_every=0, seed=seed, fdi={"kind": kind, **extra},
                                          faults={"events": events}, **{"wind.preset": wind})
     if after is not None:
         sc = sc.with_(after_s=after)
@@ -76,20 +77,26 @@ def main():
     ap.add_argument("--healthy", type=int, default=100)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a field of the detector's [fdi] table (repeatable)")
     a = ap.parse_args()
+    extra = {}
+    for item in a.set:
+        key, _, val = item.partition("=")
+        extra[key] = float(val) if any(c in val for c in ".e") else int(val)
     jobs = {"single": [], "partial": [], "healthy": [], "sequence": []}
     for wind in WINDS:
         for s in range(11, 11 + a.seeds):
             for rotor in range(1, 9):
                 jobs["single"].append((a.kind, wind, s, [{"rotor": rotor, "onset_s": 20.0, "effectiveness": 0.0}], 25.0,
-                                       None))
+                                       None, extra))
         for s in range(11, 11 + max(1, a.seeds // 5)):
             for rotor in range(1, 9):
                 for w in (0.5, 0.8):
                     jobs["partial"].append((a.kind, wind, s, [{"rotor": rotor, "onset_s": 20.0, "effectiveness": w}],
-                                            25.0, None))
+                                            25.0, None, extra))
         for s in range(1001, 1001 + a.healthy):
-            jobs["healthy"].append((a.kind, wind, s, [], 65.0, None))
+            jobs["healthy"].append((a.kind, wind, s, [], 65.0, None, extra))
     from octoftc.scenarios.builtin import TABLE4
 
     orders = {}
@@ -98,14 +105,14 @@ def main():
         failed = orders[case] = flyable_order(w)
         ev = [{"rotor": r, "onset_s": 20.0 + 5.0 * k, "effectiveness": float(w[r - 1])} for k, r in enumerate(failed)]
         last = 20.0 + 5.0 * (len(failed) - 1)
-        jobs["sequence"].append((a.kind, "paper-indoor", 1, ev, 65.0, last + 2.0))
+        jobs["sequence"].append((a.kind, "paper-indoor", 1, ev, 65.0, last + 2.0, extra))
     out = {}
     t0 = time.perf_counter()
     with ProcessPoolExecutor(a.workers) as ex:
         for key, js in jobs.items():
             out[key] = list(ex.map(_fly, js, chunksize=4))
     wall = time.perf_counter() - t0
-    summary = {"kind": a.kind, "wall_s": wall}
+    summary = {"kind": a.kind, "fdi": extra, "wall_s": wall}
     for key in ("single", "partial"):
         ev = [e for r in out[key] for e in r["events"]]
         det = [e for e in ev if e["delay_s"] is not None]

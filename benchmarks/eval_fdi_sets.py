@@ -7,7 +7,8 @@ oracle differ.
 
 Usage: .venv/bin/python benchmarks/eval_fdi_sets.py --kinds oracle,kalman [--simultaneous] [--seed S] [--json F]
 
-A kind ``oracle@D`` is the oracle told D seconds after each onset (e.g. ``oracle@0.013``, the
+A kind ``KIND:FIELD=VALUE[:FIELD=VALUE]`` sets fields of its ``[fdi]`` table (e.g.
+``kalman:update_every=4``). A kind ``oracle@D`` is the oracle told D seconds after each onset (e.g. ``oracle@0.013``, the
 detectors' typical delay): the reference a detector with that delay could reach at best.
 """
 
@@ -27,7 +28,11 @@ def _fly(args):
     from octoftc.sim.engine import simulate
 
     failed = [r for r in range(1, 9) if r not in healthy]
-    fdi = {"kind": kind}
+    name, *fields = kind.split(":")  # kalman:update_every=4 = the kind with fields of its [fdi] table
+    fdi = {"kind": name}
+    for item in fields:
+        key, _, val = item.partition("=")
+        fdi[key] = float(val) if any(c in val for c in ".e") else int(val)
     if kind.startswith("oracle@"):  # the oracle told after a delay [s]: oracle@0.013
         fdi = {"kind": "oracle", "delay_s": float(kind.split("@", 1)[1])}
     ev = [{"rotor": r, "onset_s": 20.0 + spacing * k, "effectiveness": 0.0} for k, r in enumerate(failed)]

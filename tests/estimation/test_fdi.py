@@ -17,6 +17,7 @@ from octoftc.estimation.decision import DecisionConfig, build_decision, decide, 
 from octoftc.estimation.replay import run_log
 from octoftc.estimation.replay import TelemetryConfig, log_arrays, replay, score_replay
 from octoftc.plant.dynamics import plant_params
+from octoftc.plant.vehicle import load_vehicle
 from octoftc.scenarios.builtin import builtin_scenario
 from octoftc.sim.contracts import new_measured, new_report
 from octoftc.sim.engine import simulate
@@ -114,13 +115,69 @@ def test_kalman_covariance_positive_definite_and_shrinks_under_excitation(health
     p0 = 1e-3
     Ps = _kalman_covariances(healthy_moderate, p0)
     for P in Ps:
-        assert np.allclose(P, P.T)
+        assert np.array_equal(P, P.T)  # exactly: the update forms (Ph_a Ph_b) / s, which commutes
         assert np.linalg.eigvalsh(P).min() > 0.0
     tr = [np.trace(P) for P in Ps]
     assert tr[0] < 8 * p0 and tr[1] <= tr[0] * 1.001 and tr[2] <= tr[1] * 1.001, tr
     # no excitation (no commands, so no information): the random walk only grows it
     Pn = _kalman_covariances(healthy_moderate, p0, excite=False)
     assert np.trace(Pn[-1]) >= 8 * p0 * 0.999
+
+
+def test_one_update_with_R_over_m_equals_m_updates_with_R():
+    """kalman's decimated update (``update_every`` = m): with the regressor and the measurement
+    held, m sequential updates with R are one update with R / m (information form: the
+    information H' R^-1 H is added m times), so w_hat and P agree to rounding."""
+    from octoftc.estimation.kalman import measurement_update
+
+    rng = np.random.default_rng(3)
+    n, m = 8, 4
+    B = np.asarray(plant_params(load_vehicle("storm8")).B)
+    Hm = B * (1e7 * (1 + 0.2 * rng.random(n)))
+    A = rng.normal(size=(n, n))
+    P0 = 1e-4 * (A @ A.T / n + np.eye(n))
+    r_inv2 = 1.0 / np.array([0.15, 0.004, 0.004, 0.003]) ** 2
+    w_true = 1.0 - 0.3 * rng.random(n)
+    y = Hm @ w_true
+    bias = np.zeros(4)
+    Pa, wa, Ph = P0.copy(), np.ones(n), np.zeros(n)
+    for _ in range(m):
+        measurement_update(Pa, Hm, wa, Ph, r_inv2, y, bias, 1.0)
+    Pb, wb = P0.copy(), np.ones(n)
+    measurement_update(Pb, Hm, wb, Ph, r_inv2, y, bias, 1.0 / m)
+    assert np.allclose(wa, wb, rtol=0, atol=1e-9), (wa, wb)
+    assert np.allclose(Pa, Pb, rtol=1e-6, atol=1e-12 * np.abs(P0).max())
+    assert np.array_equal(Pa, Pa.T) and np.array_equal(Pb, Pb.T)
+
+
+@pytest.mark.parametrize("m", [1, 8])
+def test_kalman_estimate_moves_only_on_its_update_steps(healthy_moderate, m):
+    """With ``update_every`` = m, w_hat changes only on every m-th step of the detector
+    (between them only the random-walk predict touches P), and the healthy flight stays clean."""
+    rp = replay("kalman", detector_config("kalman", {"update_every": m}), healthy_moderate)
+    moved = np.flatnonzero(np.any(np.diff(rp.w_hat, axis=0) != 0.0, axis=1)) + 1
+    assert moved.size > 0
+    assert np.all((moved - moved[0]) % m == 0), moved[:20]
+    assert np.all(rp.w == 1.0) and rp.w_hat.min() > 0.9
+
+
+def test_kalman_runs_at_full_rate_while_isolating():
+    """With ``update_every`` = 8, the estimate moves at most every 8th step before a fault, and at
+    consecutive steps while the rotor is being isolated; the loss is still estimated as with
+    every-step updates (to 0.05)."""
+    res = _flight(4, 0.5, wind="paper-indoor", duration=3.5)
+    est = {}
+    for m in (1, 8):
+        rp = replay("kalman", detector_config("kalman", {"update_every": m}), res)
+        moved = np.flatnonzero(np.any(np.diff(rp.w_hat, axis=0) != 0.0, axis=1)) + 1
+        before, after = moved[rp.t[moved] < ONSET], moved[rp.t[moved] >= ONSET]
+        if m == 8:
+            assert np.all(np.diff(before) % 8 == 0) and np.diff(before).min() >= 8
+            assert np.diff(after).min() == 1  # full rate while isolating
+        (ev,) = score_replay(rp, ONSET, rms_from_s=1.0, rms_to_s=2.0)["events"]
+        assert ev["isolated_correctly"] and ev["delay_s"] <= 0.5
+        est[m] = ev["reported_final"]
+    assert abs(est[8] - est[1]) <= 0.05 and abs(est[8] - 0.5) <= 0.05, est
 
 
 def _decide_series(w_hat, dt=0.001, **cfg):
@@ -231,6 +288,8 @@ def test_replay_is_deterministic():
     ("smo", {"rho_LM_Nm": 0.0}, "fdi.rho_LM_Nm"),
     ("thrust-balance", {"balance_on": 0.5}, "fdi.balance_on"),
     ("kalman", {"decision": {"w_on": 1.5}}, "fdi.decision.w_on"),
+    ("kalman", {"update_every": 0}, "fdi.update_every"),
+    ("kalman", {"update_every": 2.5}, "fdi.update_every"),
 ])
 def test_bad_config_fields_are_rejected_by_name(kind, data, field):
     with pytest.raises(ConfigError) as ei:

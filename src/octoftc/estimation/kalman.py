@@ -51,6 +51,20 @@ below the decision layer's ``w_total`` (so a loss to 0.5 is left to the filtered
 detector then asserts TOTAL to the decision layer (``DecisionState.total_now``: latched at once,
 no w_hat dwell) and inflates P_ii as the filtered test does, so that w_hat follows the data. A
 rotor commanded at 0 rpm shows nothing to either path.
+
+Rate (``update_every`` = m). The tests, the fast total-loss test, the bias and the decision run
+every step; the covariance update and the estimate w_hat (the four sequential updates, about
+half of the step's arithmetic) run every m steps, and at every step while a rotor is being
+isolated (an isolation test holds, or the fast total-loss test counts), each with R divided by
+the number of steps since the previous update. The measured wrench is low-passed
+(tau_s = 8 ms), so successive 1-ms samples are nearly the same data (correlation
+exp(-dt / tau_s) = 0.88): one update with R / m every m steps carries the information of the m
+updates with R that it replaces (exactly, for a held regressor and measurement). The default
+m = 8 makes m dt = tau_s: the update samples the low-passed wrench at 125 Hz, six times its
+-3 dB bandwidth 1 / (2 pi tau_s) = 20 Hz. While a rotor is being isolated the filter runs at the
+full rate, so its inflated variance is used in the same step, as with m = 1: with the update
+every m steps only, it waited up to m - 1 steps, and a sequential failure could then be
+attributed to a neighbour (storm8 set 01011010, seeds 1 and 3: one false alarm in 255 runs).
 """
 
 from __future__ import annotations
@@ -105,6 +119,9 @@ class Config(TotalLossTestConfig):
     telemetry_dwell_s: float = _f(0.0, 1.0, 0.02, "persistence of the telemetry deficit [s]", lo_open=False)
     telemetry_delay_s: float = _f(0.0, 0.5, 0.003, "the command is delayed by this to align it with the telemetry [s]",
                                   lo_open=False)
+    update_every: int = Field(8, ge=1, le=20, description=(
+        "the covariance and estimate are updated every this many steps, from the low-passed wrench "
+        "with its noise variance divided by it (the same information per second); 1 = every step"))
     decision: DecisionConfig = DecisionConfig()
 
 
@@ -131,6 +148,7 @@ class Params(NamedTuple):
     n_tel_delay: int
     n_tel: int
     tl: TotalLossParams  # the fast total-loss test
+    m_update: int  # update_every
 
 
 class State(NamedTuple):
@@ -142,7 +160,7 @@ class State(NamedTuple):
     delta: np.ndarray  # (n,) single-rotor fits
     J: np.ndarray  # (n,) single-rotor chi-square
     Ph: np.ndarray  # (n,) scratch
-    H: np.ndarray  # (4, n) scratch: regressor B diag(u_f)
+    H: np.ndarray  # (4, n) scratch: regressor B diag(u_f) of the last update
     iso_count: np.ndarray  # (n,) int64 isolation dwell counters
     tel_count: np.ndarray  # (n,) int64 telemetry dwell counters
     stat: np.ndarray  # (2,) [total chi-square E, J_max] of the last step (for logs / ROC)
@@ -157,6 +175,7 @@ class State(NamedTuple):
     ubuf: np.ndarray  # (n_tel_delay + 1, n) ring of past commands (telemetry alignment)
     k: np.ndarray  # (1,) int64 step counter
     tl: TotalLossState  # the fast total-loss test (e_raw: the unfiltered innovation)
+    since: np.ndarray  # (1,) int64 steps since the last measurement update
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -171,7 +190,8 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
                   dt / (config.tau_var_s + dt), config.bias_freeze, dt / (config.tau_telemetry_s + dt),
                   int(round(config.telemetry_delay_s / dt)),
-                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))), build_total_loss(config, dt))
+                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))), build_total_loss(config, dt),
+                  config.update_every)
 
 
 def r2_of(params: Params) -> np.ndarray:
@@ -185,7 +205,7 @@ def init_state(params: Params) -> State:
                  np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
                  np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4),
                  np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64),
-                 init_total_loss(params.tl, n))
+                 init_total_loss(params.tl, n), np.zeros(1, np.int64))
 
 
 @kernel
@@ -214,6 +234,7 @@ def reset(params, state):
     state.tel_den[:] = 0.0
     state.ubuf[:, :] = 0.0
     state.k[0] = 0
+    state.since[0] = 0
     for j in range(4):
         state.r_inv2[j] = 1.0 / params.r2[j]
     reset_total_loss(params.tl, state.tl)
@@ -229,20 +250,23 @@ def _inflate(P, i, value):
 
 
 @inline_kernel
-def measurement_update(P, Hm, w, Ph, r_inv2, y, bias):
+def measurement_update(P, Hm, w, Ph, r_inv2, y, bias, r_scale):
     """The measurement update of one step: the four rows of y = H w + v (H = B diag(u_f),
-    R = diag(1 / r_inv2)) as sequential scalar updates, exact for a diagonal R:
+    R = r_scale diag(1 / r_inv2)) as sequential scalar updates, exact for a diagonal R:
     s = h' P h + r, w += P h (y_j - bias_j - h' w) / s, P -= (P h)(P h)' / s.
 
-    P is symmetric and kept exactly so: each entry of the upper triangle is computed once and
-    mirrored. Cost: per row, one product P h (n^2), the scalars (2n) and the update
-    (n (n + 1) / 2) - about 4 (64 + 16 + 36) multiply-adds for n = 8, the floor of this
-    detector's step (``benchmarks/bench_fdi_stage.py --update``). Ph (n,) is scratch.
+    P is symmetric and stays exactly so: the rank-one term is formed as (Ph_a Ph_b) / s, whose
+    first product commutes exactly, so entries (a, b) and (b, a) receive the same rounded value.
+    The whole square is updated in contiguous rows (n^2 per row), which the compiler
+    vectorises: about twice as fast as computing the upper triangle and mirroring it, whose
+    strided writes to P[b, a] kept the row loop scalar (``benchmarks/bench_fdi_stage.py
+    --update``, docs/fdi.md "Speed"). Cost per row: one product P h (n^2), the scalars (2n), the
+    update (n^2). Ph (n,) is scratch.
     """
     n = w.shape[0]
     for j in range(4):
         hw = 0.0
-        sj = 1.0 / r_inv2[j]
+        sj = r_scale / r_inv2[j]
         for a in range(n):
             acc = 0.0
             for b in range(n):
@@ -255,11 +279,9 @@ def measurement_update(P, Hm, w, Ph, r_inv2, y, bias):
         for a in range(n):
             w[a] += Ph[a] * nu
         for a in range(n):
-            ka = Ph[a] * inv
-            for b in range(a, n):
-                v = P[a, b] - ka * Ph[b]
-                P[a, b] = v
-                P[b, a] = v
+            pa = Ph[a]
+            for b in range(n):
+                P[a, b] -= (pa * Ph[b]) * inv
 
 
 @inline_kernel
@@ -297,19 +319,18 @@ def step(params, state, t, dt, meas, u_cmd, report):
         q_dt = params.q_dt
         p_max = params.p_max
         n_iso = params.n_iso
-        # regressor rows h_j = B[j, :] * u_f
-        for j in range(4):
-            for i in range(n):
-                Hm[j, i] = B[j, i] * u_f[i]
         # predict: random walk
         for i in range(n):
             P[i, i] = min(P[i, i] + q_dt, p_max)
-        # innovation and single-rotor isolation tests (fast, and on the averaged innovation)
+        # innovation e = y - bias - B diag(u_f) w (Ph: scratch until the update) and the
+        # single-rotor isolation tests (fast, and on the averaged innovation)
         a_slow = params.a_slow
+        for i in range(n):
+            Ph[i] = u_f[i] * w[i]
         for j in range(4):
             s = 0.0
             for i in range(n):
-                s += Hm[j, i] * w[i]
+                s += B[j, i] * Ph[i]
             e[j] = y[j] - bias[j] - s
             e_slow[j] += a_slow * (e[j] - e_slow[j])
         E, Es, imax, smax = isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow)
@@ -318,10 +339,12 @@ def step(params, state, t, dt, meas, u_cmd, report):
         if params.tl.glr > 0.0:
             y_raw = fs.y_raw
             e_raw = state.tl.e_raw
+            for i in range(n):
+                Ph[i] = u_cmd[i] * w[i]
             for j in range(4):
                 s = 0.0
                 for i in range(n):
-                    s += B[j, i] * u_cmd[i] * w[i]
+                    s += B[j, i] * Ph[i]
                 e_raw[j] = y_raw[j] - bias[j] - s
             fast_total, lost = total_loss_test(params.tl, state.tl, B, u_cmd, w, report.w, params.dec.w_total)
             if lost >= 0:
@@ -384,11 +407,21 @@ def step(params, state, t, dt, meas, u_cmd, report):
                 r_inv2[j] = 1.0 / (r2[j] + state.var[j])
             if params.tl.glr > 0.0:
                 total_loss_variance(params.tl, state.tl, a_var)
-        measurement_update(P, Hm, w, Ph, r_inv2, y, bias)
-        p_min = params.p_min
+        # the update: every m_update steps, and every step while a rotor is being isolated, with
+        # R divided by the steps it covers (module docstring, "Rate")
+        since = state.since[0] + 1
+        state.since[0] = since
+        if isolating or since >= params.m_update:
+            state.since[0] = 0
+            for j in range(4):  # regressor rows h_j = B[j, :] * u_f
+                for i in range(n):
+                    Hm[j, i] = B[j, i] * u_f[i]
+            measurement_update(P, Hm, w, Ph, r_inv2, y, bias, 1.0 / since)
+            p_min = params.p_min
+            for i in range(n):
+                w[i] = min(1.0, max(0.0, w[i]))
+                P[i, i] = max(P[i, i], p_min)
         score = state.dec.score
         for i in range(n):
-            w[i] = min(1.0, max(0.0, w[i]))
-            P[i, i] = max(P[i, i], p_min)
             score[i] = J[i]
     decide(params.dec, state.dec, w, t, report)
