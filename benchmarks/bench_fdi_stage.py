@@ -4,7 +4,10 @@ reference-count operations Numba left in the compiled loop body).
 Usage::
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_fdi_stage.py [--kinds kalman,smo] [--calls 100000] [--update]
-        [--in-loop] [--set update_every=4]
+        [--in-loop] [--rounds 40] [--set FIELD=VALUE]
+
+``--set`` applies to every kind but the oracle (so ``--kinds kalman --set update_every=4``);
+``KIND:FIELD=VALUE`` sets a field of one kind (``--kinds kalman:update_every=1,kalman,smo``).
 
 For each detector kind, prepares the built-in ``case1`` scenario with ``[fdi] kind = KIND``
 (the engine's ``prepare`` and ``_context``: the same Params/State records the loop passes),
@@ -24,6 +27,7 @@ import re
 import time
 
 import numba
+from _fields import kind_and_fields, parse_fields
 
 from octoftc.scenarios.builtin import builtin_scenario
 from octoftc.sim import engine as E
@@ -91,18 +95,11 @@ def main():
                          "fields of its table: kalman:update_every=4")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the in-loop flights")
     a = ap.parse_args()
-    extra = {}
-    for item in a.set:
-        key, _, val = item.partition("=")
-        extra[key] = float(val) if any(c in val for c in ".e") else int(val)
+    extra = parse_fields(a.set)
 
     def table(kind):
-        name, *fields = kind.split(":")  # kalman:update_every=4 = the kind with a field of its table
-        out = {"kind": name, **(extra if name != "oracle" else {})}
-        for item in fields:
-            key, _, val = item.partition("=")
-            out[key] = float(val) if any(c in val for c in ".e") else int(val)
-        return out
+        name, fields = kind_and_fields(kind)  # kalman:update_every=4 = the kind with a field of its table
+        return {"kind": name, **(extra if name != "oracle" else {}), **fields}
     if a.in_loop:
         from octoftc.sim.engine import simulate
 

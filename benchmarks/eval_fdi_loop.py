@@ -21,6 +21,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+from _fields import parse_fields
 
 WINDS = ("paper-indoor", "moderate")
 CASE_SETS = ("case2", "case3", "case4", "case5")
@@ -80,10 +81,7 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="a field of the detector's [fdi] table (repeatable)")
     a = ap.parse_args()
-    extra = {}
-    for item in a.set:
-        key, _, val = item.partition("=")
-        extra[key] = float(val) if any(c in val for c in ".e") else int(val)
+    extra = parse_fields(a.set)
     jobs = {"single": [], "partial": [], "healthy": [], "sequence": []}
     for wind in WINDS:
         for s in range(11, 11 + a.seeds):

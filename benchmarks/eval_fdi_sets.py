@@ -21,6 +21,8 @@ import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 
+from _fields import kind_and_fields
+
 
 def _fly(args):
     kind, healthy, spacing, seed = args
@@ -28,11 +30,8 @@ def _fly(args):
     from octoftc.sim.engine import simulate
 
     failed = [r for r in range(1, 9) if r not in healthy]
-    name, *fields = kind.split(":")  # kalman:update_every=4 = the kind with fields of its [fdi] table
-    fdi = {"kind": name}
-    for item in fields:
-        key, _, val = item.partition("=")
-        fdi[key] = float(val) if any(c in val for c in ".e") else int(val)
+    name, fields = kind_and_fields(kind)  # kalman:update_every=4 = the kind with fields of its [fdi] table
+    fdi = {"kind": name, **fields}
     if kind.startswith("oracle@"):  # the oracle told after a delay [s]: oracle@0.013
         fdi = {"kind": "oracle", "delay_s": float(kind.split("@", 1)[1])}
     ev = [{"rotor": r, "onset_s": 20.0 + spacing * k, "effectiveness": 0.0} for k, r in enumerate(failed)]

@@ -136,6 +136,7 @@ def test_one_update_with_R_over_m_equals_m_updates_with_R():
     Hm = B * (1e7 * (1 + 0.2 * rng.random(n)))
     A = rng.normal(size=(n, n))
     P0 = 1e-4 * (A @ A.T / n + np.eye(n))
+    P0 = 0.5 * (P0 + P0.T)  # exactly symmetric, as the filter keeps it
     r_inv2 = 1.0 / np.array([0.15, 0.004, 0.004, 0.003]) ** 2
     w_true = 1.0 - 0.3 * rng.random(n)
     y = Hm @ w_true
@@ -150,15 +151,16 @@ def test_one_update_with_R_over_m_equals_m_updates_with_R():
     assert np.array_equal(Pa, Pa.T) and np.array_equal(Pb, Pb.T)
 
 
-@pytest.mark.parametrize("m", [1, 8])
+@pytest.mark.parametrize("m", [3, 8])
 def test_kalman_estimate_moves_only_on_its_update_steps(healthy_moderate, m):
-    """With ``update_every`` = m, w_hat changes only on every m-th step of the detector
-    (between them only the random-walk predict touches P), and the healthy flight stays clean."""
-    rp = replay("kalman", detector_config("kalman", {"update_every": m}), healthy_moderate)
+    """With ``update_every`` = m and the isolation tests off (so that no update is forced),
+    w_hat changes exactly on every m-th step of the detector: between them only the random-walk
+    predict touches P."""
+    off = {"update_every": m, "glr_threshold": 1e9, "glr_slow_threshold": 1e9, "total_glr": 1e12}
+    rp = replay("kalman", detector_config("kalman", off), healthy_moderate)
     moved = np.flatnonzero(np.any(np.diff(rp.w_hat, axis=0) != 0.0, axis=1)) + 1
-    assert moved.size > 0
-    assert np.all((moved - moved[0]) % m == 0), moved[:20]
-    assert np.all(rp.w == 1.0) and rp.w_hat.min() > 0.9
+    assert moved.size >= (rp.w_hat.shape[0] - 2) // m - 1
+    assert np.all(np.diff(moved) == m), moved[:20]
 
 
 def test_kalman_runs_at_full_rate_while_isolating():
@@ -290,6 +292,7 @@ def test_replay_is_deterministic():
     ("kalman", {"decision": {"w_on": 1.5}}, "fdi.decision.w_on"),
     ("kalman", {"update_every": 0}, "fdi.update_every"),
     ("kalman", {"update_every": 2.5}, "fdi.update_every"),
+    ("kalman", {"update_every": 21}, "fdi.update_every"),
 ])
 def test_bad_config_fields_are_rejected_by_name(kind, data, field):
     with pytest.raises(ConfigError) as ei:

@@ -12,7 +12,8 @@ Zhang 2013, eq. (5)-(7), with the fault parameters gamma = w, here an augmented-
 
 y is the filtered measured rotor wrench and u_f the filtered commands of
 :mod:`octoftc.estimation.residual`. The four rows are applied as sequential scalar updates
-(exact for diagonal R). After each step w_hat is clipped to [0, 1] and P_ii to [p_min, p_max].
+(exact for diagonal R). After each update w_hat is clipped to [0, 1] and P_ii floored at
+p_min; P_ii is capped at p_max at each step's predict.
 
 Isolation (4 equations, n = 8 unknowns). At one instant of a hover with equal commands the
 regressor B diag(u) has rank 4: the least-squares change of w lies in its row space, and a
@@ -55,11 +56,13 @@ rotor commanded at 0 rpm shows nothing to either path.
 Rate (``update_every`` = m). The tests, the fast total-loss test, the bias and the decision run
 every step; the covariance update and the estimate w_hat (the four sequential updates, about
 half of the step's arithmetic) run every m steps, and at every step while a rotor is being
-isolated (an isolation test holds, or the fast total-loss test counts), each with R divided by
-the number of steps since the previous update. The measured wrench is low-passed
+isolated (an isolation test holds, or the fast total-loss test counts) or a variance was
+inflated (also by telemetry), each with R divided by the number of steps since the previous
+update. A forced update after k skipped steps thus weights the current sample k times; the
+rotor's variance is inflated at that moment, so the sample mostly moves that rotor. The measured wrench is low-passed
 (tau_s = 8 ms), so successive 1-ms samples are nearly the same data (correlation
 exp(-dt / tau_s) = 0.88): one update with R / m every m steps carries the information of the m
-updates with R that it replaces (exactly, for a held regressor and measurement). The default
+updates with R that it replaces (exactly, for a held regressor and measurement and q_w = 0). The default
 m = 8 makes m dt = tau_s: the update samples the low-passed wrench at 125 Hz, six times its
 -3 dB bandwidth 1 / (2 pi tau_s) = 20 Hz. While a rotor is being isolated the filter runs at the
 full rate, so its inflated variance is used in the same step, as with m = 1: with the update
@@ -336,6 +339,7 @@ def step(params, state, t, dt, meas, u_cmd, report):
         E, Es, imax, smax = isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow)
         # fast total-loss test on the unfiltered residual of this step (module docstring)
         fast_total = False
+        inflated = False  # a variance inflated this step (the update then runs at once)
         if params.tl.glr > 0.0:
             y_raw = fs.y_raw
             e_raw = state.tl.e_raw
@@ -350,6 +354,7 @@ def step(params, state, t, dt, meas, u_cmd, report):
             if lost >= 0:
                 state.dec.total_now[lost] = 1
                 _inflate(P, lost, params.p_isolate)
+                inflated = True
                 for j in range(4):
                     e_slow[j] = 0.0
         Jm = J[imax]
@@ -388,6 +393,7 @@ def step(params, state, t, dt, meas, u_cmd, report):
             # averages the following data); again only after the test has dropped out
             if iso_count[i] == n_iso or tel_count[i] == params.n_tel:
                 _inflate(P, i, params.p_isolate)
+                inflated = True
                 for j in range(4):
                     e_slow[j] = 0.0
             if iso_count[i] > 0:
@@ -411,7 +417,7 @@ def step(params, state, t, dt, meas, u_cmd, report):
         # R divided by the steps it covers (module docstring, "Rate")
         since = state.since[0] + 1
         state.since[0] = since
-        if isolating or since >= params.m_update:
+        if isolating or inflated or since >= params.m_update:
             state.since[0] = 0
             for j in range(4):  # regressor rows h_j = B[j, :] * u_f
                 for i in range(n):
