@@ -121,7 +121,7 @@ def main():
                   f"to the oracle's loop (best minus best; paired rounds: median {paired[len(paired) // 2]:+.3f})")
     for kind in a.kinds.split(","):
         sc = builtin_scenario("case1").with_(log_every=0, fdi=table(kind))
-        label, kind = kind, kind.split(":")[0]
+        label, kind = kind, kind_and_fields(kind)[0]
         c = E._context(E.prepare(sc), 1)
         c.ls.u[:] = 1e7
         c.ls.meas.u_last[:] = 1e7

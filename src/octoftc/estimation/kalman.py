@@ -54,20 +54,20 @@ no w_hat dwell) and inflates P_ii as the filtered test does, so that w_hat follo
 rotor commanded at 0 rpm shows nothing to either path.
 
 Rate (``update_every`` = m). The tests, the fast total-loss test, the bias and the decision run
-every step; the covariance update and the estimate w_hat (the four sequential updates, about
-half of the step's arithmetic) run every m steps, and at every step while a rotor is being
-isolated (an isolation test holds, or the fast total-loss test counts) or a variance was
-inflated (also by telemetry), each with R divided by the number of steps since the previous
-update. A forced update after k skipped steps thus weights the current sample k times; the
-rotor's variance is inflated at that moment, so the sample mostly moves that rotor. The measured wrench is low-passed
-(tau_s = 8 ms), so successive 1-ms samples are nearly the same data (correlation
-exp(-dt / tau_s) = 0.88): one update with R / m every m steps carries the information of the m
-updates with R that it replaces (exactly, for a held regressor and measurement and q_w = 0). The default
-m = 8 makes m dt = tau_s: the update samples the low-passed wrench at 125 Hz, six times its
--3 dB bandwidth 1 / (2 pi tau_s) = 20 Hz. While a rotor is being isolated the filter runs at the
-full rate, so its inflated variance is used in the same step, as with m = 1: with the update
-every m steps only, it waited up to m - 1 steps, and a sequential failure could then be
-attributed to a neighbour (storm8 set 01011010, seeds 1 and 3: one false alarm in 255 runs).
+every step. The covariance update and the estimate w_hat (the four sequential updates, about
+half of the step's arithmetic) run every m steps, and at once whenever a rotor is being isolated
+(an isolation test holds, or the fast total-loss test counts) or a variance was inflated (also
+by telemetry); each update uses R divided by the number of steps since the previous one. The
+measured wrench is low-passed (tau_s = 8 ms), so successive 1-ms samples are nearly the same data
+(correlation exp(-dt / tau_s) = 0.88): one update with R / m every m steps carries the
+information of the m updates with R that it replaces (exactly, for a held regressor and
+measurement and q_w = 0). The default m = 8 makes m dt = tau_s: the update samples the
+low-passed wrench at 125 Hz, six times its -3 dB bandwidth 1 / (2 pi tau_s) = 20 Hz. The forced
+updates use an inflated variance in the same step, as with m = 1; without them it waited up to
+m - 1 steps, and a sequential failure could be attributed to a neighbour (storm8 set 01011010,
+seeds 1 and 3: one false alarm in 255 runs). A forced update after k skipped steps weights the
+current sample k times; the rotor's variance is inflated at that moment, so the sample mostly
+moves that rotor.
 """
 
 from __future__ import annotations
@@ -413,8 +413,8 @@ def step(params, state, t, dt, meas, u_cmd, report):
                 r_inv2[j] = 1.0 / (r2[j] + state.var[j])
             if params.tl.glr > 0.0:
                 total_loss_variance(params.tl, state.tl, a_var)
-        # the update: every m_update steps, and every step while a rotor is being isolated, with
-        # R divided by the steps it covers (module docstring, "Rate")
+        # the update: every m_update steps, and at once while a rotor is being isolated or after an
+        # inflation, with R divided by the steps it covers (module docstring, "Rate")
         since = state.since[0] + 1
         state.since[0] = since
         if isolating or inflated or since >= params.m_update:
