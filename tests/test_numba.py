@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import pytest
 from numba.extending import overload
 
 from octoftc._numba import JIT_DISABLED, borrowed, inline_kernel, kernel
@@ -143,3 +144,73 @@ def test_writes_of_an_inlined_stage_into_a_borrowed_record_are_kept():
     assert _advance(contexts, 4) == 2  # changes at t = 0 (rotor 1) and t = 0.2 (rotor 2)
     np.testing.assert_array_equal(c.report.w, [0.5, 0.5, 1.0])
     np.testing.assert_array_equal(c.scratch, [0.5, 0.5, 1.0])
+
+
+# -- the inlining copy with one memo (octoftc._numba._install_inline_copy_with_one_memo) ----------
+
+def _branchy(x, n):
+    """Many blocks (branches, loops) and variables: what an inlined stage looks like to Numba."""
+    s = 0.0
+    for i in range(n):
+        if x[i] > 1.0:
+            s += x[i] * 2.0
+        elif x[i] < -1.0:
+            s -= x[i]
+        else:
+            for j in range(i):
+                s += 0.5 * x[j]
+    if s > 10.0:
+        s = 10.0 + 0.1 * (s - 10.0)
+    return s
+
+
+def test_an_inlined_many_block_function_compiles_to_the_python_result_and_copies_its_scope_once():
+    """With the one-memo copy, Numba copies the callee's scope once per copy of its IR (twice per
+    inlining), not once per block, and the inlined code computes what the Python function does
+    (the whole loop's JIT = no-JIT comparison: tests/sim/test_conformance.py)."""
+    if JIT_DISABLED:
+        pytest.skip("Numba's inlining does not run with NUMBA_DISABLE_JIT=1")
+    import copy
+
+    import numba
+    from numba.core import inline_closurecall as icc
+    from numba.core import ir
+
+    from octoftc._numba import INLINE_COPY_WITH_ONE_MEMO
+
+    if not INLINE_COPY_WITH_ONE_MEMO:
+        pytest.skip("turned off with OCTOFTC_NUMBA_INLINE_COPY=0")
+    assert icc.InlineWorker.inline_ir._octoftc_one_memo
+    callee = numba.njit(inline="always")(_branchy)  # not cached: compiled here, so the copies are seen
+
+    def caller_py(x, n):
+        return callee(x, n) + callee(x[::-1], n)
+
+    caller = numba.njit(caller_py)
+    scope_copies, inlines = [], []
+    original_inline_ir = icc.InlineWorker.inline_ir
+
+    def counting_inline_ir(self, caller_ir, block, i, callee_ir, *args, **kwargs):
+        inlines.append(len(callee_ir.blocks))
+        return original_inline_ir(self, caller_ir, block, i, callee_ir, *args, **kwargs)
+
+    def counting_scope_copy(self, memo):
+        scope_copies.append(1)
+        new = object.__new__(type(self))
+        memo[id(self)] = new
+        new.__dict__.update(copy.deepcopy(self.__dict__, memo))
+        return new
+
+    icc.InlineWorker.inline_ir = counting_inline_ir
+    ir.Scope.__deepcopy__ = counting_scope_copy
+    try:
+        x = np.array([2.0, -3.0, 0.5, 0.25, -0.5, 4.0, 0.1])
+        got = caller(x, x.shape[0])
+    finally:
+        icc.InlineWorker.inline_ir = original_inline_ir
+        del ir.Scope.__deepcopy__
+    assert got == _branchy(x, 7) + _branchy(x[::-1], 7)
+    assert len(inlines) == 2 and min(inlines) >= 6  # two inlinings of a callee with many blocks
+    # each inlining copies the callee's IR twice, and each copy copies the scope and its parent
+    # once (Numba's own per-block copy: twice per block, 112 here with OCTOFTC_NUMBA_INLINE_COPY=0)
+    assert len(scope_copies) <= 2 * 2 * len(inlines) < sum(inlines)

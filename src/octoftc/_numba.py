@@ -132,3 +132,61 @@ if not JIT_DISABLED:
         ir_utils._add_alias(lhs, args[0].name, alias_map, arg_aliases)
 
     ir_utils.alias_func_extensions[("borrowed", __name__)] = _borrowed_aliases
+
+
+def _install_inline_copy_with_one_memo() -> bool:
+    """Make Numba's IR-level inlining copy a callee's IR with one deepcopy memo, not one per block.
+
+    ``numba.core.inline_closurecall.InlineWorker.inline_ir`` copies the callee's IR (twice) with
+    ``copy.deepcopy`` of each block separately. Every block refers to the function's one
+    ``ir.Scope``, which holds every variable, so each block's copy copied the whole scope again:
+    the cost grows as blocks x variables. Inlining the loop's large stages (the residual
+    detectors, with their own inlined sub-kernels) into the loop spent most of its compile there
+    (cProfile of a cold compile: 105 of 197 s in ``deepcopy`` for the smo loop;
+    docs/architecture.md, "Compile time").
+
+    The fix: during one ``inline_ir``, the ``copy`` module that ``inline_closurecall`` uses is
+    replaced by a stand-in whose ``deepcopy`` shares one memo. The copied blocks then share one
+    copied scope, as the blocks of any Numba IR share one scope; Numba asserts that a callee has
+    a single scope (by equality), and replaces the inlined blocks' scope with the caller's. The
+    compiled code is unchanged (the conformance suite compares every kind with the JIT off).
+    Set ``OCTOFTC_NUMBA_INLINE_COPY=0`` for Numba's own behaviour. Returns whether it is installed.
+    """
+    if os.environ.get("OCTOFTC_NUMBA_INLINE_COPY", "1") in ("0", ""):
+        return False
+    import copy as _copy
+
+    from numba.core import inline_closurecall as icc
+
+    worker = getattr(icc, "InlineWorker", None)
+    original = getattr(worker, "inline_ir", None)
+    if original is None or getattr(original, "_octoftc_one_memo", False) or getattr(icc, "copy", None) is not _copy:
+        return bool(getattr(original, "_octoftc_one_memo", False))
+
+    class _OneMemoCopy:
+        """``copy`` for one ``inline_ir`` call: ``deepcopy`` with a shared memo."""
+
+        def __init__(self):
+            self._memo = {}
+
+        def deepcopy(self, x, memo=None):
+            return _copy.deepcopy(x, self._memo if memo is None else memo)
+
+        def __getattr__(self, name):
+            return getattr(_copy, name)
+
+    def inline_ir(self, *args, **kwargs):
+        saved = icc.copy
+        icc.copy = _OneMemoCopy()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            icc.copy = saved
+
+    inline_ir._octoftc_one_memo = True
+    inline_ir.__doc__ = original.__doc__
+    worker.inline_ir = inline_ir
+    return True
+
+
+INLINE_COPY_WITH_ONE_MEMO = False if JIT_DISABLED else _install_inline_copy_with_one_memo()

@@ -2,7 +2,7 @@
 :class:`~octoftc.envs.env.OctoVectorEnv`: m Simulators of one episode type, reset in place.
 
 Construction builds one :class:`octoftc.sim.engine.Simulator` per vehicle (about 4 ms each
-plus the one-off compile or cache load) and one ``numba.typed.List`` of their contexts. A
+plus the one-off compile or cache load) and one :class:`~octoftc.sim.loop.ContextLists` of their contexts. A
 reset never rebuilds them: it writes the episode's faults into the existing FaultParams and
 oracle Params arrays, copies a fresh initial state (``engine._new_state`` of the episode
 seed) into the live state arrays, and reseeds the generators in place, so the compiled code
@@ -146,7 +146,7 @@ class Core:
                 _copy_into(s.prepared.modules[0].init_state(c.cp), c.cs)
             ctxs.append(c)
         self.contexts = ctxs
-        self.list = E._typed_list(ctxs)
+        self.list = E.context_lists(ctxs)
         self._env_step = None  # bound on the first step
         self.u_ext = np.zeros((self.m, n))
         self.actions = np.zeros((self.m, self.k_action))

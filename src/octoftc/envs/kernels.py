@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from .._numba import inline_kernel, kernel
+from .._numba import borrowed, inline_kernel, kernel
 from ..plant.dynamics import dcm_body_from_earth
 from ..sim import loop as L
 
@@ -63,17 +63,18 @@ def apply_actions(actions, mode, cfg, u_ext, setpoint, last_action):
 
 
 @kernel
-def observe(contexts, only, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out):
-    """Observation, reward and status of context ``only`` (or of all with only = -1); see :func:`observe_one`."""
-    for m in range(len(contexts)):
+def observe(cl, only, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out):
+    """Observation, reward and status of context ``only`` of ``cl`` (a
+    :class:`~octoftc.sim.loop.ContextLists`; or of all with only = -1); see :func:`observe_one`."""
+    for m in range(len(cl.ls)):
         if only >= 0 and m != only:
             continue
-        observe_one(contexts[m], m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out)
+        observe_one(borrowed(cl.ls[m]), m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out)
 
 
 @inline_kernel
-def observe_one(c, m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out):
-    """Observation obs[m], reward and status out[m] of context c.
+def observe_one(ls, m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out):
+    """Observation obs[m], reward and status out[m] of the context whose LoopState is ``ls``.
 
     obs[m] (float32): measured state (12), p_m - p_d (3), v_m - v_d (3, earth NED), wrap(psi_m -
     psi_d), a_d (3), last action (k), [reported w (n)], each clipped to bounds[0], bounds[1].
@@ -84,7 +85,6 @@ def observe_one(c, m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out
     """
     u_max = cfg[CFG_U_MAX]
     R = scratch
-    ls = c.ls
     xm = ls.meas.x
     x = ls.x
     ref = ls.ref
@@ -135,13 +135,11 @@ def observe_one(c, m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out
 
 
 @kernel
-def env_step(contexts, n_steps, actions, mode, fdi_obs, cfg, u_ext, setpoint, last_action, bounds, scratch, obs, out):
+def env_step(cl, n_steps, actions, mode, fdi_obs, cfg, u_ext, setpoint, last_action, bounds, scratch, obs, out):
     """One agent step of every context: actions -> ``advance(n_steps)`` -> observations and rewards.
     Contexts whose run has ended are not advanced (their status stays)."""
     apply_actions(actions, mode, cfg, u_ext, setpoint, last_action)
     external = mode == MODE_ROTORS
-    for m in range(len(contexts)):  # as loop.advance, observing each context while it is at hand
-        c = contexts[m]
-        if c.ls.status[0] == L.RUNNING:
-            L._run(c, n_steps, u_ext[m], external)
-        observe_one(c, m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out)
+    for m in range(len(cl.ls)):  # as loop.advance, observing each context while it is at hand
+        L.advance_one(cl, m, n_steps, u_ext[m], external)  # nothing once its run has ended
+        observe_one(borrowed(cl.ls[m]), m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out)

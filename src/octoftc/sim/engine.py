@@ -291,16 +291,20 @@ def _context(prep: Prepared, seed: int) -> L.Context:
                      fm.init_state(prep.fp), prep.ap, am.init_state(prep.ap))
 
 
-def _typed_list(contexts):
-    """The contexts in the container :func:`octoftc.sim.loop.advance` flies (a typed List of
-    borrowed copies built by cached kernels, :func:`~octoftc.sim.loop.context_list`: the caller
-    keeps ``contexts`` alive as long as the list; a plain list without the JIT)."""
+def context_lists(contexts) -> L.ContextLists:
+    """The contexts in the container :func:`octoftc.sim.loop.advance` flies: a
+    :class:`~octoftc.sim.loop.ContextLists`, one typed List per record, of borrowed copies
+    built by cached kernels (:func:`~octoftc.sim.loop.record_list`). The caller keeps
+    ``contexts`` alive as long as the lists; plain lists without the JIT."""
     if JIT_DISABLED:
-        return list(contexts)
-    lst = L.context_list(contexts[0])
-    for c in contexts[1:]:
-        L.context_list_append(lst, c)
-    return lst
+        return L.ContextLists(*(list(rs) for rs in zip(*contexts)))
+    lists = []
+    for rs in zip(*contexts):
+        lst = L.record_list(rs[0])
+        for r in rs[1:]:
+            L.record_list_append(lst, r)
+        lists.append(lst)
+    return L.ContextLists(*lists)
 
 
 @dataclass
@@ -397,7 +401,7 @@ class Simulator:
         self.scenario = scenario
         self.vehicle = self.prepared.vehicle
         self.n_rotors = self.vehicle.n_rotors
-        self._u_ext = np.zeros((1, self.n_rotors))
+        self._u_ext = np.zeros(self.n_rotors)
         self.compile_time_s = 0.0
         self.wall_time_s = 0.0
         self.reset(scenario.seed if seed is None else seed)
@@ -409,12 +413,12 @@ class Simulator:
                 raise ConfigError(f"seed = {seed!r}: must be a non-negative integer", field="seed", value=seed)
             self.seed = int(seed)
         self.context = _context(self.prepared, self.seed)
-        self._list = _typed_list([self.context])
+        self._list = context_lists([self.context])
         if self.compile_time_s == 0.0:
             t0 = time.perf_counter()
             # compile or load from the disk cache; later calls skip the dispatcher's typing
-            self._advance = bound_entry(L.advance, self._list, 0, self._u_ext, False)
-            self._advance(self._list, 0, self._u_ext, False)
+            self._advance = bound_entry(L.advance_one, self._list, 0, 0, self._u_ext, False)
+            self._advance(self._list, 0, 0, self._u_ext, False)
             self.compile_time_s = time.perf_counter() - t0
         self.wall_time_s = 0.0
 
@@ -427,9 +431,9 @@ class Simulator:
             if u.shape != (self.n_rotors,):
                 raise ConfigError(f"rotor_commands has shape {u.shape}; expected ({self.n_rotors},) [rpm^2]",
                                   field="rotor_commands")
-            self._u_ext[0] = u
+            self._u_ext[:] = u
         t0 = time.perf_counter()
-        flown = self._advance(self._list, int(n_steps), self._u_ext, bool(ext))
+        flown = self._advance(self._list, 0, int(n_steps), self._u_ext, bool(ext))
         self.wall_time_s += time.perf_counter() - t0
         return int(flown)
 
@@ -515,7 +519,7 @@ class BatchSimulator:
     def reset(self, seeds=None) -> None:
         for i, s in enumerate(self.sims):
             s.reset(None if seeds is None else seeds[i])
-        self._list = _typed_list([s.context for s in self.sims])
+        self._list = context_lists([s.context for s in self.sims])
         self._advance = bound_entry(L.advance, self._list, 0, self._u_ext, False)
 
     def advance(self, n_steps: int, rotor_commands=None) -> None:

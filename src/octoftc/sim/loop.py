@@ -5,8 +5,8 @@ One step of dt, in order (contracts: :mod:`octoftc.sim.contracts`, docs/architec
     faults (true) -> air -> sensors -> fdi (+ mode rule) -> guidance -> controller ->
     allocator -> actuators -> books (metrics, log) -> plant (RK4) -> envelope
 
-:func:`advance` flies ``n_steps`` steps of every context in a ``numba.typed.List`` (one for
-a :class:`~octoftc.sim.engine.Simulator`, many for a batch) and returns the steps flown.
+:func:`advance` flies ``n_steps`` steps of every context in a :class:`ContextLists` (one
+for a :class:`~octoftc.sim.engine.Simulator`, many for a batch) and returns the steps flown.
 Each context is a :class:`Context`: the constant :class:`LoopParams`, the mutable
 :class:`LoopState` and the Params/State of the controller, FDI and allocator kinds. Which
 kernel each kind runs is fixed at compile time by its Params type (:mod:`.registry`). This
@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.typed import List
 
-from .._numba import borrowed, inline_kernel, kernel
+from .._numba import borrowed, kernel
 from ..allocation.modes import decide_mode
 from ..environment.dryden import DrydenDiscrete, dryden_step
 from ..plant.dynamics import PlantParams, RK4Work, dcm_body_from_earth, motor_lag_step, rk4_step, rotor_forces
@@ -128,6 +128,28 @@ class Context(NamedTuple):
     as_: object  # allocator State
 
 
+class ContextLists(NamedTuple):
+    """The container :func:`advance` flies: one ``numba.typed.List`` per field of
+    :class:`Context`, item m of each being context m's record (a *borrowed* copy, see
+    :func:`record_list`). Built by :func:`octoftc.sim.engine.context_lists`.
+
+    Why a list per record and not one list of Contexts: Numba compiles a typed list's
+    methods, and every function that returns or stores a value, for the item's type, and
+    LLVM's code generation of a returned or stored aggregate grows faster than its size. A
+    whole Context (146 leaves) cost about 28 s of compile per combination of kinds (its list,
+    its item access and its borrowed copy; docs/architecture.md); the records' lists are
+    compiled once per record type (LoopParams and LoopState once for all kinds, each kind's
+    Params and State once) and kept in the disk cache."""
+    lp: object
+    ls: object
+    cp: object
+    cs: object
+    fp: object
+    fs: object
+    ap: object
+    as_: object
+
+
 @kernel
 def true_effectiveness(t, F, w_out):
     """w_i(t) of the true fault events: 1 before onset, a linear ramp, then w_final."""
@@ -156,31 +178,43 @@ def actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant):
             w_plant[i] = w_true[i]
 
 
-@inline_kernel
-def _run(context, n_steps, u_ext, external):
-    """Fly up to ``n_steps`` steps of dt of ``context``; returns the steps flown.
+@kernel
+def advance_one(cl, m, n_steps, u_ext, external):
+    """Fly up to ``n_steps`` steps of dt of context ``m`` of ``cl`` (:class:`ContextLists`);
+    returns the steps flown (0 if its run has ended).
+
+    u_ext : (n,) rotor commands [rpm^2], used with ``external``
 
     The step body is written inline in the loop: a call per step would pass the whole
-    context by value and reference-count each of its arrays every step (about 2 us).
+    context by value and reference-count each of its arrays every step (about 2 us). This
+    function itself is a call (its arguments are the lists and an index: nothing to copy), the
+    one :class:`~octoftc.sim.engine.Simulator` makes; :func:`advance` and the environments'
+    step call it for each of their contexts.
     """
-    # The context is borrowed (octoftc._numba.borrowed: its arrays without reference counts;
-    # the caller's list owns them for the whole call), and every record and array is bound once,
-    # before the loop: each array a stage binds or passes is otherwise an atomic reference-count
-    # pair per step (a quarter of the step's time before, docs/benchmarks/loop_stages.md).
-    c = borrowed(context)
-    lp = c.lp
-    S = c.ls
+    # The records are borrowed (octoftc._numba.borrowed: their arrays without reference counts;
+    # the caller's Contexts own them for the whole call, see record_list), and every record and
+    # array is bound once, before the loop: each array a stage binds or passes is otherwise an
+    # atomic reference-count pair per step (a quarter of the step's time before,
+    # docs/benchmarks/loop_stages.md).
+    # borrowed again here, although the lists hold borrowed copies: the intrinsic writes a
+    # constant NULL meminfo, so LLVM folds every reference count on these records away (loaded
+    # from a list, a NULL is known only at run time: a test per count, and 15 % slower steps).
+    lp = borrowed(cl.lp[m])
+    S = borrowed(cl.ls[m])
     P = lp.P
     F = lp.F
     T = lp.T
     D = lp.D
     tp = lp.telem
-    cp = c.cp
-    cs = c.cs
-    fp = c.fp
-    fs = c.fs
-    ap = c.ap
-    as_ = c.as_
+    cp = borrowed(cl.cp[m])
+    cs = borrowed(cl.cs[m])
+    fp = borrowed(cl.fp[m])
+    fs = borrowed(cl.fs[m])
+    ap = borrowed(cl.ap[m])
+    as_ = borrowed(cl.as_[m])
+    status = S.status
+    if status[0] != RUNNING:
+        return 0
     dt = lp.dt
     n = S.u.shape[0]
     x = S.x
@@ -217,7 +251,6 @@ def _run(context, n_steps, u_ext, external):
     clip = S.clip
     mode_version = S.mode_version
     k_arr = S.k
-    status = S.status
     fail_t = S.fail_t
     fail_idx = S.fail_idx
     fail_val = S.fail_val
@@ -423,43 +456,39 @@ def _run(context, n_steps, u_ext, external):
 
 
 @kernel
-def advance(contexts, n_steps, u_ext, external):
+def advance(cl, n_steps, u_ext, external):
     """Fly up to ``n_steps`` steps of every context (a run stops early when it ends).
 
-    contexts : numba.typed.List of :class:`Context` (all of one type)
+    cl : :class:`ContextLists` (every context of one type)
     u_ext : (m, n) rotor commands [rpm^2] for context m, used with ``external``
     Returns the steps flown by the first context.
     """
     flown0 = 0
-    for m in range(len(contexts)):
-        c = contexts[m]
-        flown = 0
-        if c.ls.status[0] == RUNNING:
-            flown = _run(c, n_steps, u_ext[m], external)
+    for m in range(len(cl.ls)):
+        flown = advance_one(cl, m, n_steps, u_ext[m], external)
         if m == 0:
             flown0 = flown
     return flown0
 
 
 @kernel
-def context_list(c):
-    """A ``numba.typed.List`` holding a *borrowed* copy of context ``c`` (the container
-    :func:`advance` flies): the caller must keep ``c`` itself alive as long as the list
+def record_list(r):
+    """A ``numba.typed.List`` holding a *borrowed* copy of record ``r`` (one field of a
+    :class:`ContextLists`): the caller must keep ``r`` itself alive as long as the list
     (Simulator, BatchSimulator and the environments' core do: they own the contexts).
 
-    Borrowed (:func:`octoftc._numba.borrowed`) so that taking a context out of the list, once
-    per context per call of :func:`advance`, does not reference-count its hundred-odd arrays
-    (about 2 us a call). Built in compiled code so that the list's methods for the context's
-    type are compiled once and kept in the disk cache: ``numba.typed.List.append`` from
-    Python compiles them afresh in every process (not cached by Numba; about 4 s for the
-    loop's context type, docs/benchmarks/loop_stages.md)."""
+    Borrowed (:func:`octoftc._numba.borrowed`) so that taking a record out of the list, once
+    per record per call of :func:`advance`, does not reference-count its arrays. Built in
+    compiled code so that the list's methods for the record's type are compiled once and kept
+    in the disk cache: ``numba.typed.List.append`` from Python compiles them afresh in every
+    process (not cached by Numba; docs/benchmarks/loop_stages.md)."""
     lst = List()
-    lst.append(borrowed(c))
+    lst.append(borrowed(r))
     return lst
 
 
 @kernel
-def context_list_append(lst, c):
-    """Append a borrowed copy of context ``c`` (of the list's item type; the caller keeps
-    ``c`` alive) to a list made by :func:`context_list`."""
-    lst.append(borrowed(c))
+def record_list_append(lst, r):
+    """Append a borrowed copy of record ``r`` (of the list's item type; the caller keeps
+    ``r`` alive) to a list made by :func:`record_list`."""
+    lst.append(borrowed(r))
