@@ -63,9 +63,10 @@ def apply_actions(actions, mode, cfg, u_ext, setpoint, last_action):
 
 
 @kernel
-def observe(cl, only, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out):
-    """Observation, reward and status of context ``only`` of ``cl`` (a
+def observe(h, only, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out):
+    """Observation, reward and status of context ``only`` of ``h`` (the handle of a
     :class:`~octoftc.sim.loop.ContextLists`; or of all with only = -1); see :func:`observe_one`."""
+    cl = h[0]
     for m in range(len(cl.ls)):
         if only >= 0 and m != only:
             continue
@@ -135,11 +136,12 @@ def observe_one(ls, m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, ou
 
 
 @kernel
-def env_step(cl, n_steps, actions, mode, fdi_obs, cfg, u_ext, setpoint, last_action, bounds, scratch, obs, out):
+def env_step(h, n_steps, actions, mode, fdi_obs, cfg, u_ext, setpoint, last_action, bounds, scratch, obs, out):
     """One agent step of every context: actions -> ``advance(n_steps)`` -> observations and rewards.
     Contexts whose run has ended are not advanced (their status stays)."""
     apply_actions(actions, mode, cfg, u_ext, setpoint, last_action)
     external = mode == MODE_ROTORS
+    cl = h[0]
     for m in range(len(cl.ls)):  # as loop.advance, observing each context while it is at hand
-        L.advance_one(cl, m, n_steps, u_ext[m], external)  # nothing once its run has ended
+        L.advance_one(h, m, n_steps, u_ext[m], external)  # nothing once its run has ended
         observe_one(borrowed(cl.ls[m]), m, mode, fdi_obs, cfg, last_action, bounds, scratch, obs, out)

@@ -291,20 +291,21 @@ def _context(prep: Prepared, seed: int) -> L.Context:
                      fm.init_state(prep.fp), prep.ap, am.init_state(prep.ap))
 
 
-def context_lists(contexts) -> L.ContextLists:
+def context_lists(contexts):
     """The contexts in the container :func:`octoftc.sim.loop.advance` flies: a
-    :class:`~octoftc.sim.loop.ContextLists`, one typed List per record, of borrowed copies
-    built by cached kernels (:func:`~octoftc.sim.loop.record_list`). The caller keeps
-    ``contexts`` alive as long as the lists; plain lists without the JIT."""
+    :class:`~octoftc.sim.loop.ContextLists` (one typed List per record, of borrowed copies
+    built by cached kernels, :func:`~octoftc.sim.loop.record_list`) in a one-item typed List
+    (:func:`~octoftc.sim.loop.lists_handle`). The caller keeps ``contexts`` alive as long as the
+    lists; plain lists without the JIT."""
     if JIT_DISABLED:
-        return L.ContextLists(*(list(rs) for rs in zip(*contexts)))
+        return [L.ContextLists(*(list(rs) for rs in zip(*contexts)))]
     lists = []
     for rs in zip(*contexts):
         lst = L.record_list(rs[0])
         for r in rs[1:]:
             L.record_list_append(lst, r)
         lists.append(lst)
-    return L.ContextLists(*lists)
+    return L.lists_handle(L.ContextLists(*lists))
 
 
 @dataclass

@@ -179,9 +179,10 @@ def actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant):
 
 
 @kernel
-def advance_one(cl, m, n_steps, u_ext, external):
-    """Fly up to ``n_steps`` steps of dt of context ``m`` of ``cl`` (:class:`ContextLists`);
-    returns the steps flown (0 if its run has ended).
+def advance_one(h, m, n_steps, u_ext, external):
+    """Fly up to ``n_steps`` steps of dt of context ``m`` of ``h`` (a one-item typed List
+    holding the :class:`ContextLists`, see :func:`lists_handle`); returns the steps flown (0
+    if its run has ended).
 
     u_ext : (n,) rotor commands [rpm^2], used with ``external``
 
@@ -199,6 +200,7 @@ def advance_one(cl, m, n_steps, u_ext, external):
     # borrowed again here, although the lists hold borrowed copies: the intrinsic writes a
     # constant NULL meminfo, so LLVM folds every reference count on these records away (loaded
     # from a list, a NULL is known only at run time: a test per count, and 15 % slower steps).
+    cl = h[0]
     lp = borrowed(cl.lp[m])
     S = borrowed(cl.ls[m])
     P = lp.P
@@ -456,16 +458,16 @@ def advance_one(cl, m, n_steps, u_ext, external):
 
 
 @kernel
-def advance(cl, n_steps, u_ext, external):
+def advance(h, n_steps, u_ext, external):
     """Fly up to ``n_steps`` steps of every context (a run stops early when it ends).
 
-    cl : :class:`ContextLists` (every context of one type)
+    h : the one-item typed List holding the :class:`ContextLists` (:func:`lists_handle`)
     u_ext : (m, n) rotor commands [rpm^2] for context m, used with ``external``
     Returns the steps flown by the first context.
     """
     flown0 = 0
-    for m in range(len(cl.ls)):
-        flown = advance_one(cl, m, n_steps, u_ext[m], external)
+    for m in range(len(h[0].ls)):
+        flown = advance_one(h, m, n_steps, u_ext[m], external)
         if m == 0:
             flown0 = flown
     return flown0
@@ -492,3 +494,14 @@ def record_list_append(lst, r):
     """Append a borrowed copy of record ``r`` (of the list's item type; the caller keeps
     ``r`` alive) to a list made by :func:`record_list`."""
     lst.append(borrowed(r))
+
+
+@kernel
+def lists_handle(cl):
+    """A one-item ``numba.typed.List`` holding ``cl`` (a :class:`ContextLists`): what Python
+    passes to :func:`advance_one` and :func:`advance`. One typed List is unboxed per call
+    (about 0.4 us each: eight lists passed as a tuple cost about 3 us more per call of
+    ``Simulator.advance``); its item, a tuple of eight list pointers, is small to compile."""
+    lst = List()
+    lst.append(cl)
+    return lst
