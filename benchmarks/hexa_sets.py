@@ -77,6 +77,8 @@ def fly(vehicle: str, w, hover_class: str, seed: int):
          "seed": seed, "log_every": 0}
     if hover_class in ("level-spinning", "relaxed"):
         d.update(controller={"kind": "primary-axis"}, modes={"select": "trim"})
+    if hover_class == "relaxed":  # a relaxed set cannot spin up from a level start: start in its hover
+        d.update(initial={"state": "relaxed-hover"})
     return simulate(parse_scenario(d, source="hexa_sets")).metrics
 
 

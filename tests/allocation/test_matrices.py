@@ -115,6 +115,21 @@ def test_mode_counts_over_all_subsets():
     assert all(m == "full" for (k, m) in counts if k >= 5)
 
 
+@pytest.mark.parametrize("rotor", range(8))
+def test_mode_none_joint_maps_the_single_rotors_thrust_and_blocks_map_nothing(rotor):
+    """One healthy rotor (mode none): the joint allocator's u meets the demanded thrust exactly
+    (its moments then follow the rotor's column); the paper's separate blocks allocate nothing."""
+    w = np.zeros(8)
+    w[rotor] = 1.0
+    A, _ = allocation_matrix(B, w, MODES.index("none"), VEH.inertia_kgm2)
+    d = np.array([-VEH.weight_N, 0.3, 2.0, -1.0, 0.0, 0.0])
+    u = A @ d
+    assert np.count_nonzero(u) == 1 and u[rotor] > 0
+    assert ((B * w) @ u)[0] == pytest.approx(d[0], rel=1e-12)
+    Ab, _ = allocation_matrix(B, w, MODES.index("none"), VEH.inertia_kgm2, joint=False)
+    assert not Ab.any()
+
+
 def test_redistribution_keeps_thrust_when_rotor7_would_go_negative():
     w = np.array([0, 0, 0, 1, 0, 0, 1, 1.0])
     A, e = allocation_matrix(B, w, MODE_NO_YAW, VEH.inertia_kgm2)

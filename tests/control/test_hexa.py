@@ -14,7 +14,7 @@ from octoftc.plant.dynamics import state_derivative
 from octoftc.plant.equilibria import analyse_hover
 from octoftc.plant.geometry import effectiveness_matrix, moment_margins
 from octoftc.plant.vehicle import load_vehicle
-from octoftc.scenarios.builtin import HEXA, builtin_names, builtin_scenario
+from octoftc.scenarios.builtin import HEXA, RELAXED, builtin_names, builtin_scenario
 from octoftc.sim.engine import simulate
 
 
@@ -29,10 +29,12 @@ def lost(n, *rotors):
 
 def test_builtins_list_the_hexa_scenarios():
     for name in ("hexa-1lost", "hexa-2opp", "hexa-2meta", "hexa-2adj"):
-        assert name in builtin_names() and name in HEXA
+        assert name in builtin_names() and (name in HEXA) != (name in RELAXED)
         sc = builtin_scenario(name)
         assert sc.vehicle == "hexa" and sc.wind.enabled and sc.noise.enabled and sc.duration_s == 65.0
-        assert sc.controller.kind == "smc"  # the built-ins fly the yaw-holding SMC (hexa-2adj shows its failure)
+        # the level sets fly the yaw-holding SMC; the adjacent pair gives up yaw from its relaxed hover
+        assert sc.controller.kind == ("primary-axis" if name == "hexa-2adj" else "smc")
+        assert sc.initial.state == ("relaxed-hover" if name == "hexa-2adj" else "level")
         assert int(np.sum(np.asarray(sc.faults.effectiveness) == 0.0)) == (1 if name == "hexa-1lost" else 2)
 
 
@@ -77,16 +79,25 @@ def test_hexa_1lost_short_closed_loop_stays_bounded():
     assert np.max(np.abs(res.channel("r"))) < np.radians(30.0)  # yaw held (level class, smc)
 
 
-def test_hexa_2adj_does_not_fly_and_the_report_shows_the_hexa_rows():
-    """The limitation in docs/spinning.md: two adjacent rotors lost, the SMC leaves the bounds within
-    seconds (no pitch margin); the report's section lists the hexa built-ins with class, spin, tilt."""
+def test_hexa_2adj_needs_its_relaxed_hover_and_the_report_shows_the_hexa_rows():
+    """Two adjacent rotors lost: the yaw-holding SMC from a level start leaves the bounds within seconds
+    (no pitch margin at the level trim); the built-in, the primary-axis controller from its relaxed hover,
+    flies within 0.15 m (in the climb) and 5 deg of its start's tilt. The report's section lists the hexa built-ins with
+    class, spin and tilt, and marks the failure."""
     short = {"duration_s": 12.0, "after_s": 2.0}
-    bad = simulate(builtin_scenario("hexa-2adj").with_(**short))
+    sc = builtin_scenario("hexa-2adj")
+    bad = simulate(sc.with_(**short, **{"controller": {"kind": "smc"}, "initial.state": "level",
+                                        "modes.select": "rank"}))
     assert not bad.completed
-    good = simulate(builtin_scenario("hexa-2opp").with_(**short))
+    good = simulate(sc.with_(**short))
     assert good.completed, good.failure
-    text = "\n".join(spin_section({"hexa-2opp": good.metrics, "hexa-2adj": bad.metrics}))
-    row_good = next(r for r in text.splitlines() if r.startswith("| hexa-2opp"))
+    assert good.metrics["start"] == "relaxed-hover" and good.metrics["position_rms_error_m"] < 0.15
+    text = "\n".join(spin_section({"hexa-2opp": simulate(builtin_scenario("hexa-2opp").with_(**short)).metrics,
+                                   "hexa-2adj": good.metrics}))
+    row_opp = next(r for r in text.splitlines() if r.startswith("| hexa-2opp"))
+    row_adj = next(r for r in text.splitlines() if r.startswith("| hexa-2adj"))
+    assert "| hexa, " in row_opp and "| level | +0 | 0.00 |" in row_opp and row_opp.endswith("| met |")
+    assert "| relaxed |" in row_adj and row_adj.endswith("| met |")
+    text = "\n".join(spin_section({"hexa-2adj": bad.metrics}))
     row_bad = next(r for r in text.splitlines() if r.startswith("| hexa-2adj"))
-    assert "| hexa, " in row_good and "| level | +0 | 0.00 |" in row_good and row_good.endswith("| met |")
-    assert row_bad.endswith("**not met** |") and "| no (" in row_bad and "| relaxed |" in row_bad
+    assert row_bad.endswith("**not met** |") and "| no (" in row_bad

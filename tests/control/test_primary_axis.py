@@ -46,6 +46,38 @@ def test_linearisation_controllable_and_lqr_hurwitz(vehicle, w):
     assert np.max(np.linalg.eigvals(d.A).real) > -1.0
 
 
+@pytest.mark.parametrize("vehicle,w", [("storm8", [0.0, 1, 0, 0, 0, 0, 0, 0]), ("storm8", [1.0, 0, 0, 0, 0, 0, 0, 0]),
+                                       ("quad-x", [1.0, 0, 0, 0])])
+def test_single_rotor_thrust_input_design_is_controllable_and_hurwitz(vehicle, w):
+    """One rotor makes no moment at constant thrust (no moment direction), but with its thrust as
+    the input the reduced attitude, the yaw rate and the height channel are controllable (rank 8,
+    the monospinner's result) and the LQR closed loop is Hurwitz; the hover's wrench is its
+    thrust times the column; the input's rate rows match a finite difference of the plant."""
+    from octoftc.control.primary_axis.design import thrust_input_linearisation, thrust_input_lqr
+    from octoftc.plant.dynamics import state_derivative
+
+    veh = load_vehicle(vehicle)
+    w = np.array(w)
+    assert moment_directions(effectiveness_matrix(veh), w).shape == (2, 0)
+    assert analyse_hover(veh, w).hover_class == "relaxed"
+    d = thrust_input_lqr(veh, w)
+    assert d.K.shape == (1, 8) and controllability_rank(d.A, d.B) == 8
+    assert np.all(d.poles.real < -0.1), d.poles
+    Q = np.diag([1.0, 1, 400, 400, 0.01, 4, 4, 1])
+    res = d.A.T @ d.S + d.S @ d.A - d.S @ d.B @ d.B.T @ d.S / 0.04 + Q
+    assert np.max(np.abs(res)) < 1e-6 * np.max(np.abs(d.S))
+    np.testing.assert_allclose(d.hover.wrench[0] * d.col, d.hover.wrench[:3], rtol=1e-9)
+    # B's rate rows: the plant's rate derivatives along one more N of the rotor's thrust
+    h = d.hover
+    b = effectiveness_matrix(veh)[0] * w
+    x = h.state()
+    u0 = h.rotor_speed_rpm**2
+    du = np.where(w > 0, 1.0 / b.sum(), 0.0)  # d(F_z) = 1 N
+    f = [state_derivative(x, u0 + s * 1e-2 * du, veh, effectiveness=w)[6:9] for s in (1, -1)]
+    np.testing.assert_allclose((f[0] - f[1]) / 2e-2, d.B[[0, 1, 4], 0], rtol=1e-4, atol=1e-6)
+    assert d.B[5, 0] == pytest.approx(h.axis[2] / veh.mass_kg)
+
+
 def test_pair_has_one_moment_direction_and_it_is_the_pair_axis(storm8):
     E = moment_directions(effectiveness_matrix(storm8), CASE5)
     assert E.shape == (2, 1)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from octoftc.errors import ConfigError, DesignError
-from octoftc.scenarios.builtin import SPIN, builtin_scenario
+from octoftc.scenarios.builtin import RELAXED, SPIN, builtin_scenario
 from octoftc.sim.engine import Simulator, simulate
 
 HOLD = {"trajectory.amplitude_m": 0.0, "trajectory.climb_s": 0.0, "trajectory.z_des_m": 0.0,
@@ -154,11 +154,14 @@ def test_no_design_is_a_design_error_and_a_no_design_sweep_row():
     from octoftc.campaign import build_spec
     from octoftc.campaign.runner import run_chunk
 
-    single = builtin_scenario("case4-spin").with_(**{"faults.effectiveness": [1.0, 0, 0, 0, 0, 0, 0, 0]})
+    # a single rotor within 10 000 rpm: its relaxed hovers need 12 600 rpm or more, so none exists
+    single = builtin_scenario("case4-spin").with_(**{"faults.effectiveness": [1.0, 0, 0, 0, 0, 0, 0, 0],
+                                                     "limits.rotor_speed_max_rpm": 10000.0})
     with pytest.raises(DesignError) as e:
         simulate(single.with_(duration_s=0.01))
-    assert isinstance(e.value, ConfigError) and "moment" in str(e.value)
-    spec = build_spec(scenario="case4-spin", healthy="10000000,00010011", duration_s=2.0, after_s=1.0)
+    assert isinstance(e.value, ConfigError) and "no relaxed hover" in str(e.value)
+    spec = build_spec(scenario="case4-spin", healthy="10000000,00010011", duration_s=2.0, after_s=1.0,
+                      rotor_speed_max_rpm=10000.0)
     rows = run_chunk(spec.to_json(), [0, 1])
     by = {r["mask"]: r for r in rows}
     assert by["10000000"]["outcome"] == "no-design" and not by["10000000"]["completed"]
@@ -268,3 +271,27 @@ def test_relaxed_start_respects_the_runs_tilt_guard_and_rotor_limit():
     assert np.sqrt(lim.u0).max() <= 10000.0 * (1 + 1e-9)
     xd = state_derivative(lim.x0, lim.u0, lim.vehicle, effectiveness=np.array(w))
     assert np.max(np.abs(xd[6:9])) < 1e-5 and abs(xd[11]) < 1e-9, xd
+
+
+@pytest.mark.parametrize("name", [n for n in RELAXED if sum(v > 0 for v in RELAXED[n][1]) == 1])
+def test_a_single_rotor_flies_the_manoeuvre_from_its_hover(name):
+    """One healthy rotor (built-ins ``storm8-1rotor``, rotor 2 at 16.6 deg, and ``quadx-3lost``,
+    Mueller & D'Andrea's quadrotor with three propellers lost, 45.4 deg): the thrust is the only
+    input (the single-rotor design), the joint allocator maps the thrust alone (mode none), and
+    from its relaxed hover the vehicle flies the 65-s manoeuvre in gusts and noise within 0.1 m
+    position RMS, at the hover's tilt and spin rate."""
+    from octoftc.control import primary_axis as pa
+
+    sc = builtin_scenario(name)
+    assert sc.initial.state == "relaxed-hover" and sc.controller.kind == "primary-axis"
+    sim = Simulator(sc)
+    assert sim.prepared.cp.single
+    w = np.asarray(sc.faults.effectiveness, dtype=float)
+    h = pa.operating_point(sc.controller, sim.vehicle, w)
+    res = simulate(sc)
+    assert res.completed, res.failure
+    m = res.metrics
+    assert m["mode"] == "none" and m["position_rms_error_m"] < 0.1, m["position_rms_error_m"]
+    assert abs(m["tilt_rms_deg"] - h.tilt_deg) < 2.0, (m["tilt_rms_deg"], h.tilt_deg)
+    r_bar = abs(np.degrees(h.body_rate[2]))
+    assert abs(spin_rate_dps(res) - r_bar) < 0.05 * r_bar, (spin_rate_dps(res), r_bar)

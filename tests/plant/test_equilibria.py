@@ -246,3 +246,29 @@ def test_spin_up_bound_holds_for_any_rotor_command(storm8):
     n = b.yaw_sign * B[3] / Izz
     sel = (w > 0) & (n > 0)
     assert np.min(a[sel] / n[sel]) == pytest.approx(b.ratio, rel=1e-12)
+
+
+def test_holds_level_counts_a_trim_without_margin_as_not_held():
+    """holds_level: class (a) or (b). A hexarotor with two adjacent rotors lost has a level trim (even a
+    yaw-holding one: hover_trim on all four rows is feasible) but no roll/pitch margin, so it holds no
+    level hover; the trim-aware mode rule then gives up yaw, and initial.state = "auto" starts it in its
+    relaxed hover. storm8's level and level-spinning sets hold one, its relaxed sets do not."""
+    from octoftc.allocation.modes import MODE_FULL, MODE_NO_YAW
+    from octoftc.plant.equilibria import holds_level
+    from octoftc.plant.geometry import effectiveness_matrix, hover_trim
+    from octoftc.sim.engine import prepare, trim_aware_mode
+    from octoftc.scenarios.builtin import builtin_scenario
+
+    storm8 = load_vehicle("storm8")
+    assert holds_level(storm8, np.ones(8)) and holds_level(storm8, np.array([1.0, 0, 0, 0, 1, 0, 0, 0]))
+    assert not holds_level(storm8, np.array([1.0, 1, 1, 0, 0, 0, 0, 0]))
+    hexa = load_vehicle("hexa")
+    w = np.array([0.0, 0, 1, 1, 1, 1])
+    B = effectiveness_matrix(hexa)
+    assert hover_trim(B, hexa.weight_N, w, (0, 1, 2, 3), hexa.rotor_speed_sq_max)[0]
+    assert not holds_level(hexa, w) and holds_level(hexa, np.array([0.0, 1, 1, 1, 1, 1]))
+    assert trim_aware_mode(B, w, hexa.weight_N, np.inf) == MODE_NO_YAW
+    assert trim_aware_mode(B, np.array([0.0, 1, 1, 1, 1, 1]), hexa.weight_N, np.inf) == MODE_FULL
+    assert prepare(builtin_scenario("hexa-2adj").with_(**{"initial.state": "auto"})).start == "relaxed-hover"
+    assert prepare(builtin_scenario("hexa-2adj").with_(**{"initial.state": "auto", "faults.effectiveness":
+                                                          [0.0, 1, 1, 1, 1, 1]})).start == "level"

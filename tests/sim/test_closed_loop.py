@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from octoftc.scenarios.builtin import builtin_names, builtin_scenario
+from octoftc.scenarios.builtin import RELAXED, builtin_names, builtin_scenario
 from octoftc.allocation.modes import MODE_NO_YAW
 from octoftc.sim.engine import simulate
 
@@ -22,17 +22,18 @@ def full_runs():
     return {c: simulate(builtin_scenario(c).with_(log_every=0)).metrics for c in CASES}
 
 
-# hexa-2adj does not fly (its level hover has no pitch margin; tests/control/test_hexa.py, docs/spinning.md)
 @pytest.mark.parametrize("name", [n for n in builtin_names()
-                                  if n not in ("case1-literal", "case3-printed", "case4-clip", "hexa-2adj")])
+                                  if n not in ("case1-literal", "case3-printed", "case4-clip")])
 def test_short_run_of_every_case_stays_bounded(name):
     res = simulate(builtin_scenario(name).with_(duration_s=4.0))
     assert res.completed, res.failure
     tilt = np.degrees(np.arccos(np.cos(res.channel("phi")) * np.cos(res.channel("theta"))))
     # the paper option of Case 4 (blocks, printed weighting) tilts up to about 20 deg while it spins up, and
     # quad-x with one rotor lost spins up from level under the primary-axis controller through a transient
-    # tilt of 28.6 deg at 2.2 s (docs/spinning.md, section 5)
-    assert tilt.max() < (35.0 if name == "quadx-1lost" else 30.0 if name.endswith("-paper") else 15.0)
+    # tilt of 28.6 deg at 2.2 s (docs/spinning.md, section 5); the RELAXED built-ins start and stay at their
+    # relaxed hover's tilt (17 to 45 deg), so theirs is measured from the start
+    base = tilt[0] if name in RELAXED else 0.0
+    assert tilt.max() - base < (35.0 if name == "quadx-1lost" else 30.0 if name.endswith("-paper") else 15.0)
     assert np.all(np.isfinite(res.log))
 
 

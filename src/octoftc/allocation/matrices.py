@@ -60,15 +60,26 @@ def allocation_matrix_kernel(B, w, mode, Ixx, Iyy, Izz, joint, exact_weighting, 
     (thrust [N] and the angular accelerations [rad/s^2]), so B W u equals the demanded
     wrench. Otherwise eq. (96): separate blocks B_Fz^+ F_z + B_N^+ N + u_p with the printed
     weighting (34)/(99) unless ``exact_weighting``, (67) with W^2, and u_F = -B^+ E zeta
-    unweighted (25-26, E5).
+    unweighted (25-26, E5). Mode none (no moment axis: one healthy rotor, or none) maps the
+    thrust alone when ``joint`` (a single rotor's L, M and N then follow its thrust; the
+    primary-axis controller's single-rotor design demands exactly such a wrench), and nothing
+    with the separate blocks.
     """
     n = B.shape[1]
     A[:, :] = 0.0
-    if mode == MODE_NONE:
+    if mode == MODE_NONE and not joint:
         return
     e0 = axis[0]
     e1 = axis[1]
     if joint:
+        if mode == MODE_NONE:  # no moment axis (one healthy rotor): the thrust alone, u = W B_F^T (B_F W^2 B_F^T)^+ F_z
+            rows = np.empty((1, n))
+            for i in range(n):
+                rows[0, i] = B[0, i]
+            P = weighted_pinv_kernel(rows, w, True, PINV_RCOND)
+            for i in range(n):
+                A[i, 0] = P[i, 0]
+            return
         if mode == MODE_FULL:
             rows = np.empty((4, n))
             for i in range(n):
@@ -187,6 +198,5 @@ def allocation_matrix(B, w, mode: int, inertia, joint: bool = True, exact_weight
         else:
             e = np.asarray(axis, dtype=float).copy()
     A = np.zeros((n, 6))
-    if mode != MODE_NONE:
-        allocation_matrix_kernel(B, w, int(mode), Ixx, Iyy, Izz, bool(joint), bool(exact_weighting), e, A)
+    allocation_matrix_kernel(B, w, int(mode), Ixx, Iyy, Izz, bool(joint), bool(exact_weighting), e, A)
     return A, e

@@ -10,13 +10,14 @@ Windows are stated with every number: "after the climb" is t >= 10 s, "whole run
 from __future__ import annotations
 
 import json
+import math
 import platform
 import time
 from pathlib import Path
 
 import numpy as np
 
-from ..scenarios.builtin import AUTO, HEXA, SPIN, builtin_scenario
+from ..scenarios.builtin import AUTO, HEXA, RELAXED, SPIN, builtin_scenario
 from ..sim.engine import simulate
 from .io import write_run
 from .metrics import log_stats
@@ -127,7 +128,7 @@ def reproduce(out_dir: Path, progress=None, seeds: int = 5, plots: bool = True) 
     """Fly every reproduction run, write each into ``out_dir/<name>/`` and ``out_dir/report.md``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = CASES + [f"{c}-paper" for c in CASES] + DEMOS + list(SPIN) + list(AUTO) + list(HEXA)
+    names = CASES + [f"{c}-paper" for c in CASES] + DEMOS + list(SPIN) + list(RELAXED) + list(AUTO) + list(HEXA)
     metrics, stats = {}, {}
     t0 = time.perf_counter()
     for i, name in enumerate(names):
@@ -283,24 +284,36 @@ def hover_of(name: str) -> tuple[str, float, float]:
     return c.hover_class, c.relaxed_spin_dps, c.relaxed_tilt_deg
 
 
+def start_tilt_deg(name: str) -> float:
+    """Tilt [deg] of the relaxed hover a built-in starts in (:func:`octoftc.sim.engine.prepare`'s
+    start state: the design's operating point, which keeps a rotor margin, so it may tilt more than
+    the least-tilt hover of :func:`hover_of`)."""
+    from ..sim.engine import prepare
+
+    x0 = prepare(builtin_scenario(name)).x0
+    return math.degrees(math.acos(math.cos(x0[0]) * math.cos(x0[1])))
+
+
 def spin_section(metrics: dict) -> list[str]:
     """The yaw-free flights of the primary-axis controller (``SPIN`` built-ins), the in-flight switch
     (``AUTO``) and the hexa with one or two rotors lost (``HEXA``), docs/spinning.md: the analysis'
     hover class, spin rate and tilt beside the flight; target position RMS <= 0.15 m and tilt RMS
-    <= 5 deg after the climb."""
-    table = {**SPIN, **AUTO, **HEXA}
+    <= 5 deg after the climb, beyond the tilt of the hover a run starts in when it starts in one
+    (``RELAXED``: the body tilts by that much at rest)."""
+    table = {**SPIN, **RELAXED, **AUTO, **HEXA}
     names = [n for n in table if n in metrics]
     if not names:
         return []
     L = ["\n## Yaw given up: the primary-axis controller, and other airframes (docs/spinning.md)\n",
          "| run | vehicle, healthy rotors | hover class | hover spin [deg/s] | hover tilt [deg] | completed | pos RMS [m] | "
-         "tilt RMS [deg] | tilt max [deg] | mean yaw rate [deg/s] | target (pos <= 0.15 m, tilt <= 5 deg) |",
+         "tilt RMS [deg] | tilt max [deg] | mean yaw rate [deg/s] | target (pos <= 0.15 m, tilt <= 5 deg beyond a relaxed hover's) |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         m = metrics[name]
-        ok = m["completed"] and m["position_rms_error_m"] <= 0.15 and m["tilt_rms_deg"] <= 5.0
-        fail = "" if m["completed"] else f" ({m['failure']['reason']} at {m['failure']['time_s']:.2f} s)"
         cls, spin, tilt = hover_of(name)
+        tilt_ok = 5.0 + (start_tilt_deg(name) if m.get("start") == "relaxed-hover" else 0.0)
+        ok = m["completed"] and m["position_rms_error_m"] <= 0.15 and m["tilt_rms_deg"] <= tilt_ok
+        fail = "" if m["completed"] else f" ({m['failure']['reason']} at {m['failure']['time_s']:.2f} s)"
         L.append(f"| {name} | {table[name][0]}, {m['healthy_rotors']} | {cls} | {spin:+.0f} | {tilt:.2f} | "
                  f"{'yes' if m['completed'] else 'no' + fail} | "
                  f"{_fmt(m['position_rms_error_m'])} | {_fmt(m['tilt_rms_deg'])} | {_fmt(m['tilt_max_deg'])} | "
@@ -308,9 +321,10 @@ def spin_section(metrics: dict) -> list[str]:
     L.append("\nAfter the climb (t >= 10 s); the tilt is the body tilt, which includes the relaxed hover's own tilt. "
              "The hover columns are the analysis of the final set (`octoftc trim`): the class's spin rate and tilt "
              "(0 for `level`; for `level-spinning` the yaw rate). `case4-auto-seq`: controller `auto`, rotors 1, 2, 5, 6, "
-             "3 fail at 20-40 s (the SMC flies until the report leaves full mode at 40 s). `hexa-*`: the yaw-holding "
-             "SMC; `hexa-2adj` (class `relaxed`: its level trim has no roll/pitch margin) does not fly: no spin-up "
-             "manoeuvre is built (docs/spinning.md, \"Other airframes\").")
+             "3 fail at 20-40 s (the SMC flies until the report leaves full mode at 40 s). `quadx-3lost`, "
+             "`storm8-1rotor` and `hexa-2adj` start in their relaxed hover (one rotor left: the thrust as the only "
+             "input); their tilt target is 5 deg beyond the start's tilt. `hexa-1lost`, `hexa-2opp`, "
+             "`hexa-2meta`: the yaw-holding SMC (docs/spinning.md, \"Other airframes\").")
     return L
 
 

@@ -665,6 +665,19 @@ def analyse_hover(vehicle: Vehicle, effectiveness=None, u_max: float | None = No
     return HoverAnalysis(vehicle.name, w, umax, lev, spn, rel, lev_nm, margin)
 
 
+def holds_level(vehicle: Vehicle, effectiveness=None, u_max: float | None = None, geometry: str = "ring") -> bool:
+    """Whether set ``effectiveness`` (n,) has a level hover that can be held: class (a), a level
+    trim with a positive roll/pitch margin, or class (b), a level yaw-free trim that spins
+    (:func:`analyse_hover` without the relaxed search). Where it has none, its hovers are relaxed
+    ones, which a level start cannot reach (:func:`spin_up_tilt`): ``initial.state = "auto"`` then
+    starts in the relaxed hover, and the primary-axis design has no spin-up schedule. A level
+    yaw-free trim without margin and without spin (a hexarotor with two adjacent rotors lost, or
+    an opposite pair whose yaw moments cancel) is not held. ``u_max`` [rpm^2] as in
+    :func:`analyse_hover`."""
+    a = analyse_hover(vehicle, effectiveness, u_max, geometry, relaxed="never")
+    return a.level is not None or a.spinning is not None
+
+
 # ----------------------------------------------------------------------------------------
 # spin-up from a level start (why the relaxed sets need a spinning launch)
 # ----------------------------------------------------------------------------------------

@@ -4,9 +4,10 @@
 ``case4-clip`` (Case 4 with plain clipping instead of redistribution at the zero-speed bound),
 ``case5-paper-jr0`` and ``case5-jr0`` (Case 5 on a vehicle with J_r = 0, where the printed
 two-rotor law wobbles, D9), and the yaw-free flights of the primary-axis controller
-(:data:`SPIN`: ``case4-spin``, ``case5-spin``, their J_r variants, ``quadx-1lost``, ``quadx-2opp``), and
-the hexarotor with one or two rotors lost (:data:`HEXA`: ``hexa-1lost``, ``hexa-2opp``, ``hexa-2meta``,
-``hexa-2adj``; docs/spinning.md, "Other airframes").
+(:data:`SPIN`: ``case4-spin``, ``case5-spin``, their J_r variants, ``quadx-1lost``, ``quadx-2opp``;
+from a relaxed hover, :data:`RELAXED`: ``quadx-3lost``, ``storm8-1rotor``, ``hexa-2adj``), and
+the hexarotor with one or two rotors lost (:data:`HEXA`: ``hexa-1lost``, ``hexa-2opp``, ``hexa-2meta``;
+docs/spinning.md, "Other airframes").
 """
 
 from __future__ import annotations
@@ -56,6 +57,21 @@ SPIN_TRIM = {"case4-spin-trim": ("storm8", TABLE4["case4"][1], "Case 4 set, prim
                                  "guard 80 deg")}
 SPIN_TRIM_TILT_MAX_DEG = 80.0
 
+#: Sets classed ``relaxed`` (no level hover can be held, even with yaw free), flown by the primary-axis
+#: controller from their relaxed hover (``initial.state = "relaxed-hover"``: a relaxed set cannot spin
+#: up from a level start, docs/spinning.md, section 5b): name -> (vehicle, effectiveness, description).
+#: One healthy rotor takes the single-rotor design (the thrust is the only input; section 3):
+#: ``quadx-3lost`` is Mueller & D'Andrea's quadrotor with three propellers lost. ``hexa-2adj``'s level
+#: trim has no roll/pitch margin, so the yaw-holding SMC cannot fly it (tests/control/test_hexa.py).
+RELAXED = {
+    "quadx-3lost": ("quad-x", [1, 0, 0, 0], "quad-x with rotors 2, 3 and 4 lost: one rotor left, primary-axis "
+                    "single-rotor design from its relaxed hover (45 deg tilt)"),
+    "storm8-1rotor": ("storm8", [0, 1, 0, 0, 0, 0, 0, 0], "storm8 with rotor 2 alone, primary-axis single-rotor "
+                      "design from its relaxed hover (17 deg tilt)"),
+    "hexa-2adj": ("hexa", [0, 0, 1, 1, 1, 1], "hexa with the adjacent rotors 1 and 2 lost (no roll/pitch margin at "
+                  "its level trim), primary-axis from its relaxed hover"),
+}
+
 
 #: The in-flight switch (controller kind auto): rotors 1, 2, 5, 6, 3 fail at 20, 25, 30, 35, 40 s and
 #: leave Case 4's set; the SMC flies the level intermediate sets, the primary-axis controller the last.
@@ -67,15 +83,13 @@ AUTO = {"case4-auto-seq": ("storm8-jr1e-4", ((1, 20.0), (2, 25.0), (5, 30.0), (6
 #: The hexa preset with one or two rotors lost, one representative per class of the level trim's
 #: symmetry (the ring's 60-degree rotations and mirrors; docs/spinning.md, "Other airframes"):
 #: name -> (vehicle, effectiveness, description). All are flown by the yaw-holding controller (kind
-#: ``smc``, the default): the analysis classes every one-lost and non-adjacent two-lost set ``level``;
-#: ``hexa-2adj`` (two adjacent rotors) is ``relaxed`` (its level trim has no roll/pitch margin) and does
-#: not fly, shown as not met. ``benchmarks/hexa_sets.py`` flies all 6 + 15 sets with their class's controller.
+#: ``smc``, the default): the analysis classes every one-lost and non-adjacent two-lost set ``level``.
+#: Two adjacent rotors lost is ``relaxed`` (its level trim has no roll/pitch margin): ``hexa-2adj`` in
+#: :data:`RELAXED`. ``benchmarks/hexa_sets.py`` flies all 6 + 15 sets with their class's controller.
 HEXA = {
     "hexa-1lost": ("hexa", [0, 1, 1, 1, 1, 1], "hexa with rotor 1 lost (level hover, yaw held; smc)"),
     "hexa-2opp": ("hexa", [0, 1, 1, 0, 1, 1], "hexa with the opposite rotors 1 and 4 lost (smc)"),
     "hexa-2meta": ("hexa", [0, 1, 0, 1, 1, 1], "hexa with rotors 1 and 3 lost (one healthy rotor between; smc)"),
-    "hexa-2adj": ("hexa", [0, 0, 1, 1, 1, 1], "hexa with the adjacent rotors 1 and 2 lost (smc; its level trim "
-                  "has no roll/pitch margin and it does not fly)"),
 }
 
 
@@ -83,7 +97,7 @@ def builtin_names() -> list[str]:
     names = []
     for c in TABLE4:
         names += [c, f"{c}-paper"]
-    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *AUTO, *HEXA]
+    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *RELAXED, *AUTO, *HEXA]
 
 
 def _spin(name: str, table: dict = SPIN) -> Scenario:
@@ -105,6 +119,8 @@ def builtin_scenario(name: str) -> Scenario:
                           field="scenario", value=name)
     if name in SPIN:
         return _spin(name)
+    if name in RELAXED:
+        return _spin(name, RELAXED).with_(**{"initial.state": "relaxed-hover"})
     if name in AUTO:
         vehicle, events, desc = AUTO[name]
         return parse_scenario({"name": name, "description": desc, "vehicle": vehicle, "controller": {"kind": "auto"},

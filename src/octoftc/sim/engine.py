@@ -59,8 +59,15 @@ def trim_aware_mode(B: np.ndarray, w, weight_N: float, u_max: float) -> int:
     zero the yaw moment with 0 <= Omega^2 <= Omega_max^2 flies in no-yaw mode (it would
     otherwise sit on its bounds trying to hold yaw). That covers the sets with a level hover
     only while spinning (``level-spinning``) and those with no level hover at all, whose only
-    hovers give up yaw too (``relaxed``: docs/spinning.md)."""
+    hovers give up yaw too (``relaxed``: docs/spinning.md). A yaw-holding level trim without
+    roll/pitch margin (``moment_margins``; a hexarotor with two adjacent rotors lost) cannot be held
+    either: its hovers are relaxed ones, so it flies in no-yaw mode too."""
+    from ..plant.equilibria import LEVEL_MARGIN_MIN_NM
+    from ..plant.geometry import moment_margins
+
     full, _, _ = hover_trim(B, weight_N, w, rows=(0, 1, 2, 3), u_max=u_max)
+    if full and moment_margins(B, w, weight_N, u_max)[0] <= LEVEL_MARGIN_MIN_NM:
+        full = False
     return MODE_FULL if full else MODE_NO_YAW
 
 
@@ -73,8 +80,8 @@ def initial_hover(sc: Scenario, vehicle: Vehicle, F: L.FaultParams):
     operating point when it has one (kinds ``primary-axis`` and ``auto``:
     :func:`octoftc.control.primary_axis.operating_point`), else the least-tilt relaxed hover of
     :func:`octoftc.control.primary_axis.design.select_hover`. ``auto`` starts there only when no
-    level hover exists even with yaw free (class ``relaxed``, within the rotor limit) and a relaxed
-    hover does. Refused before the flight (:func:`_check_relaxed_start`): a report that is not the
+    level hover can be held even with yaw free (:func:`octoftc.plant.equilibria.holds_level`: class
+    ``relaxed``, within the rotor limit) and a relaxed hover exists. Refused before the flight (:func:`_check_relaxed_start`): a report that is not the
     flown set from t = 0, a ring-designed kind on another geometry (ConfigError naming
     ``initial.state``), and a mode at t = 0 that holds yaw (DesignError naming ``modes.select``).
     ``relaxed-hover`` with no relaxed hover is a DesignError naming ``initial.state``; a hover
@@ -82,6 +89,7 @@ def initial_hover(sc: Scenario, vehicle: Vehicle, F: L.FaultParams):
     naming that field. A DesignError is a sweep's ``no-design`` row."""
     from ..control import primary_axis as pa
     from ..control.primary_axis.design import select_hover
+    from ..plant.equilibria import holds_level
 
     state = sc.initial.state
     if state == "level":
@@ -93,11 +101,8 @@ def initial_hover(sc: Scenario, vehicle: Vehicle, F: L.FaultParams):
                           f"{F.ramp_s[late[0] - 1]:g} s); use state = 'level'", field="initial.state", value=state)
     w = np.asarray(F.w_final, dtype=float)
     u_max = rotor_speed_sq_max(sc, vehicle)
-    if state == "auto":
-        level, _, _ = hover_trim(effectiveness_matrix(vehicle, sc.geometry), vehicle.weight_N, w, rows=(0, 1, 2),
-                                 u_max=u_max)
-        if level:
-            return None
+    if state == "auto" and holds_level(vehicle, w, u_max, sc.geometry):
+        return None
     cfg = {"primary-axis": sc.controller, "auto": getattr(sc.controller, "primary_axis", None)}.get(sc.controller.kind)
     _check_relaxed_start(sc, vehicle, F, state, cfg is not None)
     try:

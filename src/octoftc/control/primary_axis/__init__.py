@@ -92,6 +92,13 @@ class Config(StageConfig):
     rotors: Literal["all", "trim"] = Field("all", description="'all': allocate over every healthy rotor; 'trim': "
                                            "only over those that run in the least-|N| level yaw-free trim "
                                            "(Params.w_alloc; the allocator must use it)")
+    q_climb: float = Field(4.0, gt=0, description="single-rotor design: LQR weight on the climb-rate error "
+                           "[1/(m/s)^2]")
+    q_height: float = Field(4.0, gt=0, description="single-rotor design: LQR weight on the height error [1/m^2]")
+    q_height_int: float = Field(1.0, gt=0, description="single-rotor design: LQR weight on the height error's "
+                                "integral [1/(m s)^2]")
+    r_thrust: float = Field(0.04, gt=0, description="single-rotor design: LQR weight on the thrust input "
+                            "[1/N^2]")
 
 
 class Params(NamedTuple):
@@ -112,6 +119,10 @@ class Params(NamedTuple):
     w_design: np.ndarray  # (n,) the fault set of the design
     w_alloc: np.ndarray  # (n,) the effectiveness the allocator must use (= w_design unless rotors = "trim")
     spin_up: bool  # True: sigma = clip(r / r_bar, 0, 1) (the spin-up schedule); False: sigma = 1 (hover design)
+    single: bool  # True: the single-rotor design (thrust input, Kt, col); K, E and the thrust from n_z unused
+    Kt: np.ndarray  # (8,) single-rotor gain on (p, q, nu_x, nu_y, r, w_up, h_up, int h_up) [N per unit]
+    col: np.ndarray  # (3,) single-rotor (F_z, L, M) per N of F_z [-, m, m]
+    Fz_bar: float  # single-rotor hover thrust [N] (< 0: up)
 
 
 class State(NamedTuple):
@@ -137,6 +148,8 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
     spin_up = scheduled_spin_up(config, vehicle, w)
     des = design(config, vehicle, w, spin_up)
     h = des.hover
+    single = des.col is not None
+    spin_up = spin_up and not single
     G = config.schedule_points
     sig = np.linspace(0.0, 1.0, G) if spin_up else np.ones(G)
     pts = spin_schedule(vehicle, w, h, sig)
@@ -148,7 +161,7 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
     Q = np.diag(qd)
     ns = len(qd)
     share = math.sqrt(vehicle.weight_N / (vehicle.thrust_coeff_N_per_rpm2 * max(float(w.sum()), 1e-9)))
-    Kprev, Eprev = des.K, des.E
+    Kprev, Eprev = (np.zeros((1, ns)), np.zeros((2, 1))) if single else (des.K, des.E)
     for j in range(G - 1, -1, -1):  # from the equilibrium down to sigma = 0
         pt = pts[j]
         sb[j] = (pt.body_rate[0], pt.body_rate[1], pt.axis[0], pt.axis[1], pt.body_rate[2])
@@ -172,22 +185,24 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
                   np.asarray(h.body_velocity, dtype=float).copy(),
                   float(config.pos_kp), float(config.pos_kd), float(config.pos_ki), float(config.int_max_m_s),
                   float(vehicle.gravity_mps2 * math.tan(math.radians(config.tilt_cmd_max_deg))),
-                  -math.cos(math.radians(config.axis_error_max_deg)), w_true.copy(), w.copy(), bool(spin_up))
+                  -math.cos(math.radians(config.axis_error_max_deg)), w_true.copy(), w.copy(), bool(spin_up),
+                  single, des.K[0].copy() if single else np.zeros(8),
+                  des.col.copy() if single else np.zeros(3), float(h.wrench[0]) if single else 0.0)
 
 
 def scheduled_spin_up(config: Config, vehicle: Vehicle, w) -> bool:
     """Whether :func:`build_for` schedules on the spin (``config.schedule``; ``"auto"``: where the
-    set ``w`` (n,) has a level yaw-free trim, :func:`octoftc.plant.geometry.hover_trim` on rows
-    (F_z, L, M)). A ``relaxed`` set has none, so the spin-up schedule would interpolate towards an
-    operating point that does not exist; below r_bar it would also move the yaw set point with r
-    (e_r = 0), which leaves a decaying spin unopposed. Its design is then the hover's alone."""
+    set ``w`` (n,) has a level hover that can be held with yaw free,
+    :func:`octoftc.plant.equilibria.holds_level`: a level trim with roll/pitch margin, or a level
+    yaw-free trim that spins). A ``relaxed`` set has none, so the spin-up schedule would
+    interpolate towards an operating point that cannot be held; below r_bar it would also move the
+    yaw set point with r (e_r = 0), which leaves a decaying spin unopposed. Its design is then the
+    hover's alone."""
     if config.schedule != "auto":
         return config.schedule == "spin-up"
-    from ...plant.geometry import effectiveness_matrix, hover_trim
+    from ...plant.equilibria import holds_level
 
-    ok, _, _ = hover_trim(effectiveness_matrix(vehicle), vehicle.weight_N, np.asarray(w, dtype=float), (0, 1, 2),
-                          vehicle.rotor_speed_sq_max)
-    return bool(ok)
+    return bool(holds_level(vehicle, np.asarray(w, dtype=float)))
 
 
 def rotor_subset(config: Config, vehicle: Vehicle, w) -> np.ndarray:
@@ -219,14 +234,23 @@ def _design(config_json: str, vehicle: Vehicle, w: tuple, spin_up: bool) -> Prim
     """:func:`design`, memoised: a run's start (:func:`operating_point`) and its controller
     (:func:`build_for`) need the same design, whose relaxed-hover search takes seconds. The result
     is shared between callers, which only read it."""
+    from .design import thrust_input_lqr
+
     config = Config.model_validate_json(config_json)
     w = np.asarray(w, dtype=float)
-    m = 2 if _n_inputs(vehicle, w) == 2 else 1
-    qd = [config.q_rate, config.q_rate, config.q_axis, config.q_axis] + ([config.q_yaw] if config.yaw_state else [])
+    n_in = _n_inputs(vehicle, w)
     frac = config.speed_min_fraction if spin_up else config.relaxed_speed_min_fraction
     u_max = vehicle.rotor_speed_sq_max
+    u_max = u_max if math.isfinite(u_max) else None
+    if n_in == 0 and np.count_nonzero(w > 0) == 1:  # one rotor: its thrust is the only input
+        c = config
+        Q = np.diag([c.q_rate, c.q_rate, c.q_axis, c.q_axis, c.q_yaw, c.q_climb, c.q_height, c.q_height_int])
+        return thrust_input_lqr(vehicle, w, Q=Q, R=[[c.r_thrust]], speed_min_fraction=config.relaxed_speed_min_fraction,
+                                u_max=u_max)
+    m = 2 if n_in == 2 else 1
+    qd = [config.q_rate, config.q_rate, config.q_axis, config.q_axis] + ([config.q_yaw] if config.yaw_state else [])
     return primary_axis_lqr(vehicle, w, Q=np.diag(qd), R=config.r_moment * np.eye(m), speed_min_fraction=frac,
-                            u_max=u_max if math.isfinite(u_max) else None, yaw=config.yaw_state)
+                            u_max=u_max, yaw=config.yaw_state)
 
 
 def operating_point(config: Config, vehicle: Vehicle, effectiveness):
@@ -268,7 +292,7 @@ def inactive_params(vehicle: Vehicle) -> Params:
     n = vehicle.n_rotors
     z = np.zeros
     return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), z((2, 2, 5)), z((2, 2, 2)), z((2, 5)),
-                  z((2, 2)), 0.0, z(3), 0.0, 0.0, 0.0, 1.0, 0.0, -0.5, z(n), z(n), True)
+                  z((2, 2)), 0.0, z(3), 0.0, 0.0, 0.0, 1.0, 0.0, -0.5, z(n), z(n), True, False, z(8), z(3), 0.0)
 
 
 def init_state(params: Params) -> State:
@@ -321,6 +345,8 @@ def step(params, state, t, dt, meas, ref, report, out):
     ax = ref[6] + params.kp * ex + params.kd * (ref[3] - vn) + params.ki * xi[0]
     ay = ref[7] + params.kp * ey + params.kd * (ref[4] - ve) + params.ki * xi[1]
     az = ref[8] + params.kp * ez + params.kd * (ref[5] - vd) + params.ki * xi[2]
+    if params.single:
+        az = ref[8]  # the single-rotor LQR holds the height itself (states w_up, h_up, int h_up)
     ah = math.sqrt(ax * ax + ay * ay)
     if ah > params.a_h_max:
         ax *= params.a_h_max / ah
@@ -362,8 +388,17 @@ def step(params, state, t, dt, meas, ref, report, out):
             v1 -= K[jg, 1, i] * e[i]
         Lm += cj * (E[jg, 0, 0] * v0 + E[jg, 0, 1] * v1)
         Mm += cj * (E[jg, 1, 0] * v0 + E[jg, 1, 1] * v1)
-    nz_t = nuz if nuz < params.nu_z_max else params.nu_z_max
-    Fz = params.mass * fn / nz_t
+    if params.single:
+        # one rotor: v = -Kt s on (p, q, nu_x, nu_y, r, w_up, h_up, int h_up); the wrench is its column
+        Kt = params.Kt
+        v = -(Kt[0] * e[0] + Kt[1] * e[1] + Kt[2] * e[2] + Kt[3] * e[3] + Kt[4] * e[4]
+              + Kt[5] * (ref[5] - vd) + Kt[6] * ez + Kt[7] * xi[2])
+        Fz = params.Fz_bar * fn / params.g + v
+        Lm = Fz * params.col[1]
+        Mm = Fz * params.col[2]
+    else:
+        nz_t = nuz if nuz < params.nu_z_max else params.nu_z_max
+        Fz = params.mass * fn / nz_t
     out.wrench[0] = Fz
     out.wrench[1] = Lm
     out.wrench[2] = Mm

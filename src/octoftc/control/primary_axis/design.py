@@ -37,6 +37,8 @@ class PrimaryAxisDesign(NamedTuple):
     S : (4, 4) Riccati solution
     E : (2, m) moment directions (L, M) per unit input [N m / N m]
     hover : the RelaxedHover linearised about
+    col : None, or for the single-rotor design (:func:`thrust_input_lqr`; K (1, 8), A (8, 8),
+        B (8, 1), m = 0 moment directions) the (F_z, L, M) per N of thrust change (3,)
     """
 
     K: np.ndarray
@@ -46,6 +48,7 @@ class PrimaryAxisDesign(NamedTuple):
     S: np.ndarray
     E: np.ndarray
     hover: RelaxedHover
+    col: np.ndarray | None = None
 
 
 def moment_directions(B, w, tol: float = 1e-9) -> np.ndarray:
@@ -308,3 +311,132 @@ def select_hover(vehicle: Vehicle, w, geometry: str = "ring", speed_min_fraction
             return hov[0]
     raise DesignError(f"no relaxed hover exists for effectiveness {np.asarray(w).tolist()} (octoftc trim)",
                       field="effectiveness", value=np.asarray(w).tolist())
+
+
+#: States of the single-rotor design (:func:`thrust_input_linearisation`), in order.
+THRUST_INPUT_STATES = ("p", "q", "nu_x", "nu_y", "r", "w_up", "h_up", "int_h_up")
+
+
+def thrust_input_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHover, geometry: str = "ring"
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Linearisation (A, B, col) about ``hover`` of a set whose rotors make no moment at constant
+    thrust (one healthy rotor), with the thrust change itself as the input (the monospinner of
+    Zhang, Mueller & D'Andrea, ICRA 2016; Mueller & D'Andrea, IJRR 2016, Sec. 6).
+
+    A single rotor's thrust, roll and pitch moments and yaw drag move together, so the input
+    v = F_z - F_z,bar [N] (F_z < 0 is upward thrust) also drives the height: the state adds the
+    vertical channel, s = (p, q, nu_x, nu_y, r, w_up, h_up, int h_up), with w_up and h_up the
+    upward velocity and height errors [m/s, m] and
+
+        w_up-dot = (n_z v + F_z,bar d nu_z) / m,   d nu_z = -(n_x d nu_x + n_y d nu_y) / n_z
+
+    (the thrust's component along the world up, n in body axes). The rate rows are central
+    differences of the plant's ``rigid_body_derivative`` along the state and along the rotor's
+    own Omega^2 (so the input's yaw moment and its change of J_r Omega_r enter B); the axis rows
+    are those of :func:`primary_axis_linearisation` with r.
+
+    Returns
+    -------
+    A : (8, 8) for s = :data:`THRUST_INPUT_STATES` deviations [rad/s, rad/s, -, -, rad/s, m/s, m, m s]
+    B : (8, 1), input v [N]
+    col : (3,) (F_z, L, M) per unit v [N/N, N m/N]: the wrench the controller demands is
+        F_z,bar col / col[0] + v col (col[0] = 1)
+    """
+    w = np.asarray(effectiveness, dtype=float)
+    Bm = effectiveness_matrix(vehicle, geometry)
+    if w.shape != (Bm.shape[1],):
+        raise ShapeError(f"effectiveness must have shape ({Bm.shape[1]},), got {w.shape}")
+    Bw = Bm * w
+    if np.count_nonzero(w > 0) < 1 or abs(Bw[0]).sum() == 0:
+        raise DesignError("the set has no thrust", field="effectiveness", value=w.tolist())
+    # the direction of rotor-command change that moves the thrust: the healthy columns' thrust row
+    du = np.where(w > 0, Bw[0], 0.0)
+    du = du / (du @ Bw[0])  # d(F_z) / d(du) = 1 per N
+    col = Bw[:3] @ du
+    A4, _, _ = primary_axis_linearisation(vehicle, w, hover, geometry, E=np.zeros((2, 0)))
+    P = plant_params(vehicle, geometry)
+    u0 = np.ascontiguousarray(hover.rotor_speed_rpm**2)
+    x0 = hover.state()
+    out_p = np.zeros(N_STATES)
+
+    def rates3(x, uu):
+        f = np.zeros(5)
+        rotor_forces(np.ascontiguousarray(uu), np.ascontiguousarray(w), P, f)
+        rigid_body_derivative(x, f, np.zeros(6), P, out_p)
+        return out_p[6:9].copy()
+
+    n = hover.axis
+    A = np.zeros((8, 8))
+    A[:4, :4] = A4
+    for j, c in ((0, 6), (1, 7), (4, 8)):
+        h = 1e-6
+        xp = x0.copy()
+        xp[c] += h
+        xm = x0.copy()
+        xm[c] -= h
+        A[0, j], A[1, j], A[4, j] = (rates3(xp, u0) - rates3(xm, u0)) / (2 * h)
+    A[2, 4] = n[1]  # nu_x-dot = r nu_y - q nu_z
+    A[3, 4] = -n[0]  # nu_y-dot = p nu_z - r nu_x
+    Fz = float(hover.wrench[0])
+    m = vehicle.mass_kg
+    A[5, 2] = -Fz * n[0] / n[2] / m
+    A[5, 3] = -Fz * n[1] / n[2] / m
+    A[6, 5] = 1.0
+    A[7, 6] = 1.0
+    B = np.zeros((8, 1))
+    sc = 1e-2  # N
+    B[0, 0], B[1, 0], B[4, 0] = (rates3(x0, np.maximum(u0 + sc * du, 0.0))
+                                 - rates3(x0, np.maximum(u0 - sc * du, 0.0))) / (2 * sc)
+    B[5, 0] = n[2] / m
+    return A, B, col
+
+
+def thrust_input_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: RelaxedHover | None = None,
+                     geometry: str = "ring", speed_min_fraction: float = 0.5,
+                     u_max: float | None = None) -> PrimaryAxisDesign:
+    """LQR of a set without a moment at constant thrust (one healthy rotor), on
+    :func:`thrust_input_linearisation` about a relaxed hover (Zhang, Mueller & D'Andrea, ICRA 2016:
+    the monospinner's LQR on its linearised hover, here on the reduced attitude, the yaw rate and
+    the height channel).
+
+    Minimises  int s^T Q s + v^T R v dt  for  s-dot = A s + B v  (s: :data:`THRUST_INPUT_STATES`);
+    K = R^-1 B^T S with S from the continuous algebraic Riccati equation.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    effectiveness : (n,) array_like, the fault set (w_i in [0, 1])
+    Q : (8, 8) array_like, optional. Default diag(1, 1, 400, 400, 0.01, 4, 4, 1): the reduced
+        attitude weighs as in :func:`primary_axis_lqr`; 0.5 m/s of climb rate or of height
+        error weighs like 0.05 of axis error, and 1 m s of its integral like 0.5 m/s.
+    R : (1, 1) array_like, optional. Input weight [1/N^2]; default 0.04 (5 N of thrust change).
+    hover, speed_min_fraction, u_max : as in :func:`primary_axis_lqr`.
+
+    Returns
+    -------
+    PrimaryAxisDesign with K (1, 8), A (8, 8), B (8, 1), E (2, 0) and ``col`` (3,).
+
+    Raises
+    ------
+    DesignError if no relaxed hover exists or (A, B) is not stabilisable.
+    """
+    from scipy.linalg import solve_continuous_are
+
+    w = np.asarray(effectiveness, dtype=float)
+    if hover is None:
+        hover = select_hover(vehicle, w, geometry, speed_min_fraction, u_max)
+    A, B, col = thrust_input_linearisation(vehicle, w, hover, geometry)
+    Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01, 4.0, 4.0, 1.0]) if Q is None else np.asarray(Q, dtype=float)
+    R = np.array([[0.04]]) if R is None else np.atleast_2d(np.asarray(R, dtype=float))
+    if Q.shape != (8, 8):
+        raise ShapeError(f"Q must be (8, 8), got {Q.shape}")
+    if R.shape != (1, 1):
+        raise ShapeError(f"R must be (1, 1), got {R.shape}")
+    try:
+        S = solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise DesignError(f"no stabilising LQR for this single-rotor set ({exc}); controllability rank "
+                          f"{controllability_rank(A, B)} of 8", field="effectiveness", value=w.tolist()) from None
+    K = np.linalg.solve(R, B.T @ S)
+    poles = np.linalg.eigvals(A - B @ K)
+    return PrimaryAxisDesign(K, A, B, poles, S, np.zeros((2, 0)), hover, col)
