@@ -140,10 +140,7 @@ def primary_axis_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHo
     from ...allocation.matrices import weighted_pinv
 
     def rates3(x, uu):
-        f = np.zeros(5)
-        rotor_forces(np.ascontiguousarray(uu), np.ascontiguousarray(w), P, f)
-        rigid_body_derivative(x, f, wind, P, out_p)
-        return out_p[6:9].copy()
+        return _plant_rates(x, uu, w, P)
 
     A5 = np.zeros((5, 5))
     A5[:4, :4] = A
@@ -166,6 +163,16 @@ def primary_axis_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHo
         d3 = (rates3(x0, np.maximum(u + sc * du, 0.0)) - rates3(x0, np.maximum(u - sc * du, 0.0))) / (2 * sc)
         B5[0, j], B5[1, j], B5[4, j] = d3
     return A5, B5, E
+
+
+def _plant_rates(x, u, w, P) -> np.ndarray:
+    """(p, q, r)-dot [rad/s^2] from the plant's ``rigid_body_derivative`` at state ``x`` (12,) with
+    rotor commands ``u`` (n,) [rpm^2] of effectiveness ``w`` (n,), in still air."""
+    f = np.zeros(5)
+    rotor_forces(np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(w, dtype=float), P, f)
+    out = np.zeros(N_STATES)
+    rigid_body_derivative(x, f, np.zeros(6), P, out)
+    return out[6:9].copy()
 
 
 def quasi_trim_moments(vehicle: Vehicle, effectiveness, hover: RelaxedHover, geometry: str = "ring") -> np.ndarray:
@@ -260,8 +267,6 @@ def primary_axis_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: Rel
     ------
     DesignError (a ConfigError) if no relaxed hover exists, or if (A, B) is not stabilisable.
     """
-    from scipy.linalg import solve_continuous_are
-
     w = np.asarray(effectiveness, dtype=float)
     if hover is None:
         hover = select_hover(vehicle, w, geometry, speed_min_fraction, u_max)
@@ -272,8 +277,6 @@ def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry
               E=None, yaw: bool = False) -> PrimaryAxisDesign:
     """The LQR of :func:`primary_axis_lqr` about a given operating point ``hover`` (inputs along
     ``E`` (2, m) if given, else all the moment directions of the healthy rotors)."""
-    from scipy.linalg import solve_continuous_are
-
     w = np.asarray(w, dtype=float)
     A, B, E = primary_axis_linearisation(vehicle, w, hover, geometry, E, yaw)
     ns = A.shape[0]
@@ -281,8 +284,21 @@ def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry
     if m == 0:
         raise DesignError("the healthy rotors make no moment at constant thrust: the primary axis cannot be "
                           "controlled", field="effectiveness", value=w.tolist())
-    Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01][:ns]) if Q is None else np.asarray(Q, dtype=float)
-    R = 25.0 * np.eye(m) if R is None else np.atleast_2d(np.asarray(R, dtype=float))
+    Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01][:ns]) if Q is None else Q
+    R = 25.0 * np.eye(m) if R is None else R
+    K, S, poles = _lqr(A, B, Q, R, w)
+    return PrimaryAxisDesign(K, A, B, poles, S, E, hover)
+
+
+def _lqr(A, B, Q, R, w):
+    """(K, S, poles) of the continuous LQR for s-dot = A s + B v: K = R^-1 B^T S with S from the
+    algebraic Riccati equation; shapes checked against A (ns, ns) and B (ns, m). DesignError
+    naming ``effectiveness`` (the set ``w``) if (A, B) is not stabilisable."""
+    from scipy.linalg import solve_continuous_are
+
+    ns, m = B.shape
+    Q = np.asarray(Q, dtype=float)
+    R = np.atleast_2d(np.asarray(R, dtype=float))
     if Q.shape != (ns, ns):
         raise ShapeError(f"Q must be ({ns}, {ns}), got {Q.shape}")
     if R.shape != (m, m):
@@ -291,10 +307,10 @@ def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry
         S = solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise DesignError(f"no stabilising LQR for this fault set ({exc}); controllability rank "
-                          f"{controllability_rank(A, B)} of 4", field="effectiveness", value=w.tolist()) from None
+                          f"{controllability_rank(A, B)} of {ns}", field="effectiveness",
+                          value=np.asarray(w).tolist()) from None
     K = np.linalg.solve(R, B.T @ S)
-    poles = np.linalg.eigvals(A - B @ K)
-    return PrimaryAxisDesign(K, A, B, poles, S, E, hover)
+    return K, S, np.linalg.eigvals(A - B @ K)
 
 
 def select_hover(vehicle: Vehicle, w, geometry: str = "ring", speed_min_fraction: float = 0.15,
@@ -353,30 +369,14 @@ def thrust_input_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHo
     du = np.where(w > 0, Bw[0], 0.0)
     du = du / (du @ Bw[0])  # d(F_z) / d(du) = 1 per N
     col = Bw[:3] @ du
-    A4, _, _ = primary_axis_linearisation(vehicle, w, hover, geometry, E=np.zeros((2, 0)))
+    # the first five rows and columns: the yaw-state linearisation, with no moment input
+    A5, _, _ = primary_axis_linearisation(vehicle, w, hover, geometry, E=np.zeros((2, 0)), yaw=True)
     P = plant_params(vehicle, geometry)
-    u0 = np.ascontiguousarray(hover.rotor_speed_rpm**2)
+    u0 = hover.rotor_speed_rpm**2
     x0 = hover.state()
-    out_p = np.zeros(N_STATES)
-
-    def rates3(x, uu):
-        f = np.zeros(5)
-        rotor_forces(np.ascontiguousarray(uu), np.ascontiguousarray(w), P, f)
-        rigid_body_derivative(x, f, np.zeros(6), P, out_p)
-        return out_p[6:9].copy()
-
     n = hover.axis
     A = np.zeros((8, 8))
-    A[:4, :4] = A4
-    for j, c in ((0, 6), (1, 7), (4, 8)):
-        h = 1e-6
-        xp = x0.copy()
-        xp[c] += h
-        xm = x0.copy()
-        xm[c] -= h
-        A[0, j], A[1, j], A[4, j] = (rates3(xp, u0) - rates3(xm, u0)) / (2 * h)
-    A[2, 4] = n[1]  # nu_x-dot = r nu_y - q nu_z
-    A[3, 4] = -n[0]  # nu_y-dot = p nu_z - r nu_x
+    A[:5, :5] = A5
     Fz = float(hover.wrench[0])
     m = vehicle.mass_kg
     A[5, 2] = -Fz * n[0] / n[2] / m
@@ -385,8 +385,8 @@ def thrust_input_linearisation(vehicle: Vehicle, effectiveness, hover: RelaxedHo
     A[7, 6] = 1.0
     B = np.zeros((8, 1))
     sc = 1e-2  # N
-    B[0, 0], B[1, 0], B[4, 0] = (rates3(x0, np.maximum(u0 + sc * du, 0.0))
-                                 - rates3(x0, np.maximum(u0 - sc * du, 0.0))) / (2 * sc)
+    B[0, 0], B[1, 0], B[4, 0] = (_plant_rates(x0, np.maximum(u0 + sc * du, 0.0), w, P)
+                                 - _plant_rates(x0, np.maximum(u0 - sc * du, 0.0), w, P)) / (2 * sc)
     B[5, 0] = n[2] / m
     return A, B, col
 
@@ -420,23 +420,11 @@ def thrust_input_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: Rel
     ------
     DesignError if no relaxed hover exists or (A, B) is not stabilisable.
     """
-    from scipy.linalg import solve_continuous_are
-
     w = np.asarray(effectiveness, dtype=float)
     if hover is None:
         hover = select_hover(vehicle, w, geometry, speed_min_fraction, u_max)
     A, B, col = thrust_input_linearisation(vehicle, w, hover, geometry)
-    Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01, 4.0, 4.0, 1.0]) if Q is None else np.asarray(Q, dtype=float)
-    R = np.array([[0.04]]) if R is None else np.atleast_2d(np.asarray(R, dtype=float))
-    if Q.shape != (8, 8):
-        raise ShapeError(f"Q must be (8, 8), got {Q.shape}")
-    if R.shape != (1, 1):
-        raise ShapeError(f"R must be (1, 1), got {R.shape}")
-    try:
-        S = solve_continuous_are(A, B, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise DesignError(f"no stabilising LQR for this single-rotor set ({exc}); controllability rank "
-                          f"{controllability_rank(A, B)} of 8", field="effectiveness", value=w.tolist()) from None
-    K = np.linalg.solve(R, B.T @ S)
-    poles = np.linalg.eigvals(A - B @ K)
+    Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01, 4.0, 4.0, 1.0]) if Q is None else Q
+    R = np.array([[0.04]]) if R is None else R
+    K, S, poles = _lqr(A, B, Q, R, w)
     return PrimaryAxisDesign(K, A, B, poles, S, np.zeros((2, 0)), hover, col)
