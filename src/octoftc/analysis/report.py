@@ -306,7 +306,7 @@ def spin_section(metrics: dict) -> list[str]:
         return []
     L = ["\n## Yaw given up: the primary-axis controller, and other airframes (docs/spinning.md)\n",
          "| run | vehicle, healthy rotors | hover class | hover spin [deg/s] | hover tilt [deg] | completed | pos RMS [m] | "
-         "tilt RMS [deg] | tilt max [deg] | mean yaw rate [deg/s] | target (pos <= 0.15 m, tilt <= 5 deg beyond a relaxed hover's) |",
+         "tilt RMS [deg] | tilt max [deg] | mean yaw rate [deg/s] | target (pos <= 0.15 m, tilt <= 5 deg beyond a relaxed start's) |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         m = metrics[name]
