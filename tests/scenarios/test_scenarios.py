@@ -151,3 +151,13 @@ def test_relative_vehicle_path_is_relative_to_the_scenario_file(tmp_path, monkey
     assert sc.vehicle == str((d / "v.toml").resolve())
     embedded = resolved_scenario(sc)
     assert embedded.vehicle.n_rotors == 6 and "[vehicle]" in scenario_to_toml(sc)
+
+
+def test_trim_subset_refuses_the_roll_axis_it_would_ignore():
+    """allocation.kind = trim-subset always keeps a pair's own axis, so modes.two_rotor_axis = "roll"
+    is refused (naming the field) instead of being ignored; "pair" is accepted."""
+    sc = builtin_scenario("case4-spin-trim")
+    assert sc.allocation.kind == "trim-subset" and sc.modes.two_rotor_axis == "pair"
+    with pytest.raises(ConfigError) as e:
+        sc.with_(**{"modes.two_rotor_axis": "roll"})
+    assert e.value.field == "modes.two_rotor_axis" and "trim-subset" in str(e.value)

@@ -277,6 +277,11 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
                               "has a fault (one event per rotor, events and the shorthand may not overlap)",
                               field=f"faults.events[{j}].rotor", value=ev.rotor)
         seen.add(ev.rotor)
+    if sc.allocation.kind == "trim-subset" and sc.modes.two_rotor_axis == "roll":
+        raise ConfigError(f"invalid {source}:\n  field 'modes.two_rotor_axis' = 'roll': allocation.kind = "
+                          "'trim-subset' re-decides the mode and axis for its subset and always keeps a pair's own "
+                          "axis; use two_rotor_axis = 'pair' or another allocation.kind",
+                          field="modes.two_rotor_axis", value="roll")
     if sc.modes.select == "trim" and sc.fdi.kind != "oracle":
         raise ConfigError(f"invalid {source}:\n  field 'modes.select' = 'trim': the trim-aware mode is decided "
                           "before the flight and needs fdi.kind = 'oracle'", field="modes.select", value="trim")
