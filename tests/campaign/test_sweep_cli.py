@@ -36,6 +36,12 @@ def test_small_sweep_end_to_end(tmp_path):
     assert (df[df["mask"] == "11000000"]["outcome"] == "diverged").all()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_runs"] == 32 and summary["counts"]["by_outcome"] == {"diverged": 8, "survived": 24}
+    # beside the rank rule's prediction, the equilibrium analysis' class of every run, against its outcome
+    by_class = summary["counts"]["hover_class_vs_outcome"]
+    assert sum(sum(row.values()) for row in by_class.values()) == 32
+    for cls, n in df.groupby("hover_class").size().items():
+        assert sum(by_class[cls].values()) == n
+    assert "hover class (equilibrium analysis" in res.stdout
     assert json.loads((out / "sweep.json").read_text())["n_runs"] == 32
     assert (out / "figures" / "campaign_survivability.png").stat().st_size > 10_000
     assert (out / "figures" / "campaign_error_by_set.png").stat().st_size > 10_000

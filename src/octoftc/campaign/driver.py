@@ -47,13 +47,18 @@ ProgressFn = Callable[[int, int, int], None]
 
 
 def outcome_counts(df) -> dict:
-    """Counts of runs by outcome, by predicted class and by number of healthy rotors."""
+    """Counts of runs by outcome, by predicted class (the rank rule's hover / spin-only / no-hover),
+    by number of healthy rotors, and by hover class (the equilibrium analysis: level,
+    level-spinning, relaxed, none; where the rows have it)."""
     out = {"by_outcome": {k: int(v) for k, v in df["outcome"].value_counts().sort_index().items()},
            "by_predicted": {k: int(v) for k, v in df["predicted"].value_counts().sort_index().items()}}
     tab = df.groupby(["n_healthy", "outcome"]).size().unstack(fill_value=0)
     out["by_size"] = {str(int(n)): {k: int(v) for k, v in row.items()} for n, row in tab.iterrows()}
     tab2 = df.groupby(["predicted", "outcome"]).size().unstack(fill_value=0)
     out["predicted_vs_outcome"] = {p: {k: int(v) for k, v in row.items()} for p, row in tab2.iterrows()}
+    if "hover_class" in df and df["hover_class"].notna().any():
+        tab3 = df.groupby(["hover_class", "outcome"]).size().unstack(fill_value=0)
+        out["hover_class_vs_outcome"] = {h: {k: int(v) for k, v in row.items()} for h, row in tab3.iterrows()}
     return out
 
 

@@ -194,9 +194,13 @@ def _print_summary(rep) -> None:
     for size in sorted(c["by_size"], key=int, reverse=True):
         row = c["by_size"][size]
         typer.echo(f"  {size} healthy: " + ", ".join(f"{k} {v}" for k, v in sorted(row.items())))
-    typer.echo("classified before flight vs outcome:")
+    typer.echo("classified before flight (rank rule and level trim, D8) vs outcome:")
     for pred, row in c["predicted_vs_outcome"].items():
         typer.echo(f"  {pred:9s}: " + ", ".join(f"{k} {v}" for k, v in sorted(row.items())))
+    if c.get("hover_class_vs_outcome"):
+        typer.echo("hover class (equilibrium analysis, `octoftc trim`; relaxed hovers included) vs outcome:")
+        for cls, row in c["hover_class_vs_outcome"].items():
+            typer.echo(f"  {cls:14s}: " + ", ".join(f"{k} {v}" for k, v in sorted(row.items())))
     typer.echo(f"results: {rep.out}/results.parquet (pandas.read_parquet); summary: {rep.out}/summary.json")
 
 
