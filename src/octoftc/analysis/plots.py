@@ -62,12 +62,16 @@ def run_figures(res, fig_dir: Path) -> list[Path]:
     for i, a in enumerate(["phi", "theta", "psi"]):
         ax = axs[i, 0]
         meas = c(f"{a}_meas")
-        if a == "psi":
+        if a == "psi":  # both wrapped to (-180, 180] deg: a yaw-free controller's psi_d is the unwrapped heading
             meas = np.angle(np.exp(1j * meas))
-        ax.plot(t, deg(c(f"{a}_d")), "r-", lw=1.6, label="desired")
+            des = np.angle(np.exp(1j * c("psi_d")))
+        else:
+            des = c(f"{a}_d")
         if a == "psi":  # a spinning vehicle wraps many times per plotted sample: dots, not lines
+            ax.plot(t, deg(des), "r.", ms=1.6, label="desired")
             ax.plot(t, deg(meas), "b.", ms=0.8, label="measured")
         else:
+            ax.plot(t, deg(des), "r-", lw=1.6, label="desired")
             ax.plot(t, deg(meas), "b-", lw=0.5, label="measured")
         ax.set_ylabel(f"{a} [deg]")
         ax.grid(alpha=0.3)
