@@ -73,12 +73,9 @@ def allocation_matrix_kernel(B, w, mode, Ixx, Iyy, Izz, joint, exact_weighting, 
     e1 = axis[1]
     if joint:
         if mode == MODE_NONE:  # no moment axis (one healthy rotor): the thrust alone, u = W B_F^T (B_F W^2 B_F^T)^+ F_z
-            rows = np.empty((1, n))
+            PF = weighted_pinv_kernel(B[0:1, :].copy(), w, True, PINV_RCOND)
             for i in range(n):
-                rows[0, i] = B[0, i]
-            P = weighted_pinv_kernel(rows, w, True, PINV_RCOND)
-            for i in range(n):
-                A[i, 0] = P[i, 0]
+                A[i, 0] = PF[i, 0]
             return
         if mode == MODE_FULL:
             rows = np.empty((4, n))

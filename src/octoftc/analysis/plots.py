@@ -61,15 +61,12 @@ def run_figures(res, fig_dir: Path) -> list[Path]:
     deg = np.degrees
     for i, a in enumerate(["phi", "theta", "psi"]):
         ax = axs[i, 0]
-        meas = c(f"{a}_meas")
-        if a == "psi":  # both wrapped to (-180, 180] deg: a yaw-free controller's psi_d is the unwrapped heading
-            meas = np.angle(np.exp(1j * meas))
-            des = np.angle(np.exp(1j * c("psi_d")))
-        else:
-            des = c(f"{a}_d")
-        if a == "psi":  # a spinning vehicle wraps many times per plotted sample: dots, not lines
-            ax.plot(t, deg(des), "r.", ms=1.6, label="desired")
-            ax.plot(t, deg(meas), "b.", ms=0.8, label="measured")
+        meas, des = c(f"{a}_meas"), c(f"{a}_d")
+        if a == "psi":
+            # both wrapped to (-180, 180] deg (a yaw-free controller's psi_d is the unwrapped heading); a
+            # spinning vehicle wraps many times per plotted sample: dots, not lines
+            ax.plot(t, deg(np.angle(np.exp(1j * des))), "r.", ms=1.6, label="desired")
+            ax.plot(t, deg(np.angle(np.exp(1j * meas))), "b.", ms=0.8, label="measured")
         else:
             ax.plot(t, deg(des), "r-", lw=1.6, label="desired")
             ax.plot(t, deg(meas), "b-", lw=0.5, label="measured")

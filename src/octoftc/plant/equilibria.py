@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -673,8 +674,15 @@ def holds_level(vehicle: Vehicle, effectiveness=None, u_max: float | None = None
     starts in the relaxed hover, and the primary-axis design has no spin-up schedule. A level
     yaw-free trim without margin and without spin (a hexarotor with two adjacent rotors lost, or
     an opposite pair whose yaw moments cancel) is not held. ``u_max`` [rpm^2] as in
-    :func:`analyse_hover`."""
-    a = analyse_hover(vehicle, effectiveness, u_max, geometry, relaxed="never")
+    :func:`analyse_hover`. Memoised per process: a run's start, its design and its schedule ask
+    it of the same set (and a sweep of every seed of it)."""
+    w = np.ones(vehicle.n_rotors) if effectiveness is None else np.asarray(effectiveness, dtype=float)
+    return _holds_level(vehicle, tuple(w.tolist()), None if u_max is None else float(u_max), geometry)
+
+
+@lru_cache(maxsize=512)
+def _holds_level(vehicle: Vehicle, w: tuple, u_max: float | None, geometry: str) -> bool:
+    a = analyse_hover(vehicle, np.array(w), u_max, geometry, relaxed="never")
     return a.level is not None or a.spinning is not None
 
 
