@@ -62,3 +62,18 @@ def test_cases_and_design_commands(capsys):
     d = json.loads(capsys.readouterr().out)
     assert np.allclose(d["inner"]["M"], [[-0.774597, 0, 6.445929, 0], [0, -0.774597, 0, 6.445929]], atol=1e-5)
     assert np.allclose(d["outer"]["M"][0][:4], [-0.01, 0, 0, 1.00995], atol=1e-4)
+
+
+def test_run_names_the_controllers_own_diagnostics(tmp_path, capsys):
+    """The summary line names what inner_s_max / outer_s_max measure for the kind that flew
+    (the SMC's switching functions, the primary-axis controller's axis and position errors)."""
+    from octoftc.sim.registry import CONTROLLERS, diag_names
+
+    for kind in CONTROLLERS:  # every kind says what its two diagnostics are
+        names = diag_names(kind)
+        assert len(names) == 2 and all(len(p) == 2 and p[0] for p in names), (kind, names)
+    assert main(["run", "case5-spin", "--out", str(tmp_path / "pa"), "--duration", "11", "--no-plots"]) == 0
+    out = capsys.readouterr().out
+    assert "axis error max" in out and "position error max" in out and "inner s" not in out
+    m = json.loads((tmp_path / "pa" / "metrics.json").read_text())
+    assert f"position error max {m['outer_s_max']:.3g} m" in out

@@ -33,6 +33,9 @@ from . import smc as _smc
 #: The conformance suite hovers this kind on a healthy vehicle (the SMC flies it).
 CONFORMANCE_SET = None
 
+#: out.diag is the SMC's while it flies, the primary-axis controller's after the switch.
+DIAG_NAMES = tuple((f"{a[0]} / {b[0]}", f"{a[1]} / {b[1] or '-'}") for a, b in zip(_smc.DIAG_NAMES, _pa.DIAG_NAMES))
+
 
 class Config(StageConfig):
     """``[controller] kind = "auto"``: ``[controller.smc]`` and ``[controller.primary_axis]`` tables."""

@@ -30,6 +30,9 @@ from .._numba import inline_kernel, kernel
 from ..scenarios.stage_config import StageConfig
 
 
+#: out.diag[0:2] = (p, q) errors, out.diag[2] = r error (their maxima: inner_s_max, outer_s_max).
+DIAG_NAMES = (("roll/pitch rate error", "rad/s"), ("yaw-rate error", "rad/s"))
+
 #: For the shared conformance suite: this kind holds set points given from outside (the
 #: Gymnasium env writes them into its State), not a position, so "hover holds" does not apply.
 CONFORMANCE_HOVER = False

@@ -29,6 +29,9 @@ from typing import Annotated
 
 from ..scenarios.stage_config import Float, NonNeg, Pos, StrictModel
 
+#: out.diag[0:2] and [2:5] (their maxima: the metrics inner_s_max, outer_s_max): (name, unit).
+DIAG_NAMES = (("inner s", "rad/s"), ("outer s", "m/s"))
+
 #: Range of the LQR weights: the design (Riccati equation) has no finite solution far beyond it.
 Q_MIN, Q_MAX = 1e-12, 1e12
 QWeight = Annotated[float, Strict(), Field(ge=Q_MIN, le=Q_MAX, allow_inf_nan=False)]

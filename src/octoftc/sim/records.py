@@ -212,10 +212,10 @@ METRICS = (
            _after(lambda a, n: a[ACC_POS_MAX])),
     Metric("altitude_rms_error_m", "m", "f64", "altitude error RMS after the climb",
            _after(lambda a, n: math.sqrt(a[ACC_Z_SQ] / a[ACC_N_AFTER]))),
-    Metric("inner_s_max", "rad/s", "f64", "largest |diag[0:2]| (SMC: inner switching function) after the climb",
-           _after(lambda a, n: a[ACC_S_IN_MAX])),
-    Metric("outer_s_max", "m/s", "f64", "largest |diag[2:5]| (SMC: outer switching function) after the climb",
-           _after(lambda a, n: a[ACC_S_OUT_MAX])),
+    Metric("inner_s_max", "rad/s", "f64", "largest |diag[0:2]| after the climb (SMC: inner switching "
+           "function; other kinds: their DIAG_NAMES)", _after(lambda a, n: a[ACC_S_IN_MAX])),
+    Metric("outer_s_max", "m/s", "f64", "largest |diag[2:5]| after the climb (SMC: outer switching "
+           "function; other kinds: their DIAG_NAMES)", _after(lambda a, n: a[ACC_S_OUT_MAX])),
     Metric("rotor_speed_mean_rpm", "rpm", "list_f64", "mean rotor speeds over the second half",
            lambda a, n: [_fin(_ratio(a[ACC_ROTOR + i], a[ACC_N_HALF])) for i in range(n)]),
     Metric("rotor_speed_max_rpm", "rpm", "list_f64", "largest rotor speeds over the run",

@@ -61,6 +61,17 @@ def kind_module(stage: str, kind: str):
     return mod
 
 
+#: What a controller's ``out.diag[0:2]`` and ``out.diag[2:5]`` are, when its module declares no
+#: ``DIAG_NAMES`` (their maxima are the metrics ``inner_s_max`` and ``outer_s_max``).
+DIAG_NAMES_DEFAULT = (("diag[0:2]", ""), ("diag[2:5]", ""))
+
+
+def diag_names(kind: str) -> tuple:
+    """((name, unit), (name, unit)) of controller ``kind``'s two diagnostics (``DIAG_NAMES`` of its
+    module): what the metrics ``inner_s_max`` and ``outer_s_max`` measure for that kind."""
+    return getattr(kind_module("controller", kind), "DIAG_NAMES", DIAG_NAMES_DEFAULT)
+
+
 def kind_config_class(stage: str, kind: str):
     """The pydantic Config of a kind (modules with several kinds name theirs ``<Kind>Config``)."""
     mod = kind_module(stage, kind)

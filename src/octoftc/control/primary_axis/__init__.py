@@ -52,6 +52,10 @@ from .design import PrimaryAxisDesign, primary_axis_lqr
 
 KIND = "primary-axis"
 
+#: out.diag[0:2] = nu - n (axis error), out.diag[2:5] = p_d - p (their maxima: the metrics
+#: inner_s_max, outer_s_max).
+DIAG_NAMES = (("axis error", ""), ("position error", "m"))
+
 
 #: Fault set the conformance suite (tests/sim/test_conformance.py) hovers this kind on: it is for
 #: yaw-free flight and cannot hold a healthy octorotor's yaw (Case 5's opposite pair of storm8).
