@@ -50,6 +50,36 @@ def bench_vector(venv, n_steps: int, action) -> Rate:
     return _rate(n_steps * venv.num_envs, t0, c0)
 
 
+def bench_split(num_envs: int, subs=(1, 10, 100), physics_steps: int = 3000) -> tuple[float, float]:
+    """Where the vector step's time goes: the compiled step of ``num_envs`` vehicles (no faults, the
+    hover action, no resets: every run stays within its envelope for the 3 s flown) at agent steps of
+    1, 10 and 100 physics steps, fitted as CPU time per vehicle and agent step = a + b n_sub.
+    Returns (a [us]: per vehicle and call -- taking its records out of the typed lists, the run's
+    set-up, the observation and reward; b [us]: per physics step)."""
+    from octoftc.envs import kernels as K
+    from octoftc.envs.core import Core
+    from octoftc.sim.loop import RUNNING
+
+    ys = []
+    for n_sub in subs:
+        c = Core(num_envs, task="hover", fault_mode="off", agent_dt_s=0.001 * n_sub, duration_s=1000.0)
+        rng = np.random.default_rng(0)
+        a = np.tile(c.initial_action(), (num_envs, 1))
+        best = float("inf")
+        for _ in range(5):
+            for i in range(num_envs):
+                c.reset_one(i, rng)
+            c.step(a)  # bound entry, warm
+            c0 = time.process_time()
+            for _ in range(physics_steps // n_sub):
+                c.step(a)
+            best = min(best, time.process_time() - c0)
+            assert (c.out[:, K.OUT_STATUS] == RUNNING).all()
+        ys.append(best / (physics_steps // n_sub) / num_envs * 1e6)
+    b, a = np.polyfit(np.asarray(subs, float), ys, 1)
+    return float(a), float(b)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=100_000, help="agent steps for one env")
@@ -92,6 +122,11 @@ def main():
         bench_vector(venv, 200, av)
         r_vec = bench_vector(venv, args.vec_steps, av)
         print(f"{label:42s} one env raw {r_raw:7.0f} /s   vector({args.num_envs}) {r_vec:7.0f} agent steps/s")
+
+    a, b = bench_split(args.num_envs)
+    print(f"vector step of {args.num_envs} (CPU time per vehicle and agent step = a + b n_sub): a = {a:.2f} us per "
+          f"vehicle and call, b = {b:.3f} us per physics step; at n_sub = 10: {a + 10 * b:.2f} us "
+          f"({1e6 / (a + 10 * b):.0f} agent steps/s)")
 
     env = OctoEnv("hover")
     env.reset(seed=0)

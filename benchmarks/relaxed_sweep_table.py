@@ -5,7 +5,8 @@
 
 Per hover class (and, for ``relaxed``, split at the issue's 30-degree tilt): the sets, how many
 complete on every seed, the completed count per seed, and the worst position RMS of a completed
-run. Then each set that does not complete on every seed, with its tilt and the first reason.
+run. Then each set that does not complete on every seed, with its tilt and the first reason, and
+each that completes on every seed but with a position RMS above 0.10 m.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import pandas as pd
 from octoftc.campaign.store import load_results
 
 TILT_SCOPE_DEG = 30.0  # issue 9: "every set classed relaxed with tilt <= 30 deg completes"
+RMS_SCOPE_M = 0.10  # issue 9: the level classes complete "with position RMS <= 0.10 m after the climb"
 
 
 def group_of(row) -> str:
@@ -61,6 +63,16 @@ def tables(folder: str) -> str:
             reason += f" at {bad['failure_time_s']:.3f} s"
         lines.append(f"| {healthy} | {bad['hover_class']} | {bad['relaxed_tilt_deg']:.1f} | "
                      f"{int(dm['completed'].sum())}/{len(dm)} | {reason} |")
+    worst = d[d["completed"]].groupby("mask")["position_rms_error_m"].max()
+    lag = worst[(worst > RMS_SCOPE_M) & per_set[worst.index]]
+    if len(lag):
+        lines += ["", f"Complete on every seed, but with a position RMS above {RMS_SCOPE_M:g} m (they lag the "
+                  "reference: fly them in a hold):", "", "| set (healthy) | class | tilt [deg] | worst pos RMS [m] |",
+                  "|---|---|---|---|"]
+        for m, rms in lag.items():
+            r = d[d["mask"] == m].iloc[0]
+            healthy = "{" + ",".join(str(i + 1) for i, c in enumerate(m) if c == "1") + "}"
+            lines.append(f"| {healthy} | {r['hover_class']} | {r['relaxed_tilt_deg']:.1f} | {rms:.3f} |")
     return "\n".join(lines)
 
 

@@ -12,7 +12,7 @@ from octoftc.control.primary_axis import Config, build, build_for, init_state, r
 from octoftc.control.primary_axis.design import (controllability_rank, moment_directions,
                                                  primary_axis_linearisation, primary_axis_lqr)
 from octoftc.control.primary_axis.harness import simulate
-from octoftc.errors import ConfigError
+from octoftc.errors import ConfigError, DesignError
 from octoftc.plant.equilibria import analyse_hover
 from octoftc.plant.geometry import effectiveness_matrix
 from octoftc.plant.vehicle import load_vehicle
@@ -245,3 +245,30 @@ def test_schedule_auto_is_the_spin_up_only_where_a_level_trim_exists(storm8):
     dr = -0.1 * h.body_rate[2]
     np.testing.assert_allclose(demands[1] - demands[0], -(pr.E[-1] @ pr.K[-1][:, 4]) * dr, rtol=1e-9, atol=1e-12)
     assert np.abs(demands[1] - demands[0]).max() > 1e-4
+
+
+def test_with_thrust_headroom_keeps_the_largest_reserve_the_set_allows():
+    """The design's operating point keeps the full headroom where a hover exists there, else the
+    largest reserve within the bisection's resolution; no hover within the limit is a DesignError."""
+    from octoftc.control.primary_axis import HEADROOM_BISECTIONS, with_thrust_headroom
+
+    u_lim = 1e8
+    for feasible_up_to in (0.08, 0.05, 0.031, 0.004, 0.0):  # hovers exist for u_max >= (1 - this) u_lim
+        asked = []
+
+        def solve(u_max, f=feasible_up_to):
+            asked.append(u_max)
+            if u_max < (1 - f) * u_lim * (1 - 1e-12):
+                raise DesignError("no relaxed hover", field="faults", value=None)
+            return u_max
+
+        got = 1.0 - with_thrust_headroom(solve, u_lim, 0.05) / u_lim
+        assert got <= feasible_up_to + 1e-12 and got <= 0.05 + 1e-12
+        assert got >= min(feasible_up_to, 0.05) - 0.05 / 2 ** HEADROOM_BISECTIONS - 1e-12, (feasible_up_to, got)
+        assert len(asked) == (1 if feasible_up_to >= 0.05 else 2 + HEADROOM_BISECTIONS)
+
+    def never(u_max):
+        raise DesignError("no relaxed hover", field="faults", value=None)
+
+    with pytest.raises(DesignError):
+        with_thrust_headroom(never, u_lim, 0.05)

@@ -268,7 +268,8 @@ def test_relaxed_start_respects_the_runs_tilt_guard_and_rotor_limit():
     sc = builtin_scenario("case4-spin-trim").with_(**{"faults.effectiveness": w, "initial.state": "relaxed-hover"})
     assert np.sqrt(prepare(sc).u0).max() > 11000.0
     lim = prepare(sc.with_(**{"limits.rotor_speed_max_rpm": 10000.0}))
-    assert np.sqrt(lim.u0).max() <= 10000.0 * (1 + 1e-9)
+    # within the limit, and every rotor keeps thrust_headroom (5 %) of its largest thrust in reserve
+    assert np.sqrt(lim.u0).max() <= 10000.0 * np.sqrt(1 - sc.controller.thrust_headroom) * (1 + 1e-9)
     xd = state_derivative(lim.x0, lim.u0, lim.vehicle, effectiveness=np.array(w))
     assert np.max(np.abs(xd[6:9])) < 1e-5 and abs(xd[11]) < 1e-9, xd
 
@@ -295,3 +296,25 @@ def test_a_single_rotor_flies_the_manoeuvre_from_its_hover(name):
     assert abs(m["tilt_rms_deg"] - h.tilt_deg) < 2.0, (m["tilt_rms_deg"], h.tilt_deg)
     r_bar = abs(np.degrees(h.body_rate[2]))
     assert abs(spin_rate_dps(res) - r_bar) < 0.05 * r_bar, (spin_rate_dps(res), r_bar)
+
+
+def test_thrust_headroom_holds_a_hover_whose_least_tilt_solution_sits_on_the_rotor_limit():
+    """storm8 {1, 2} within 10 000 rpm: its least-tilt relaxed hover (26.4 deg) runs rotor 2 at exactly
+    10 000 rpm, where the LQR cannot raise it. Designed there (thrust_headroom = 0) the hold falls away
+    within 4 s even in still air; the default design keeps 5 % of each rotor's thrust in reserve
+    (27.8 deg, rotors <= 9747 rpm) and holds in gusts and noise. The limit is the plant's: the
+    rotor speeds flown never exceed it."""
+    sc = builtin_scenario("case4-spin-trim").with_(**{
+        "faults.effectiveness": [1.0, 1, 0, 0, 0, 0, 0, 0], "faults.onset_s": 0.0, "initial.state": "auto",
+        "limits.rotor_speed_max_rpm": 10000.0, "trajectory.amplitude_m": 0.0, "trajectory.climb_s": 0.0,
+        "trajectory.z_des_m": 0.0, "trajectory.ramp_s": 0.0, "duration_s": 8.0, "log_every": 0})
+    at_limit = simulate(sc.with_(**{"controller.thrust_headroom": 0.0, "wind.enabled": False,
+                                    "noise.enabled": False}))
+    assert not at_limit.completed and at_limit.failure["time_s"] < 5.0
+    res = simulate(sc)
+    assert res.completed and res.metrics["position_rms_error_m"] < 0.05
+    assert res.start == "relaxed-hover"
+    from octoftc.sim.engine import prepare
+
+    assert np.sqrt(prepare(sc).u0).max() <= 10000.0 * np.sqrt(0.95) * (1 + 1e-9)
+    assert max(res.metrics["rotor_speed_max_rpm"]) <= 10000.0 * (1 + 1e-12)

@@ -79,6 +79,11 @@ class Config(StageConfig):
     relaxed_speed_min_fraction: float = Field(
         0.5, ge=0, lt=1, description="speed_min_fraction for a design about the relaxed hover alone (schedule "
         "'hover'): the whole flight runs about this operating point, so its weakest rotor needs more room")
+    thrust_headroom: float = Field(
+        0.05, ge=0, lt=1, description="with a rotor speed limit: the operating point's rotors each keep this "
+        "fraction of their largest thrust in reserve (Omega_i^2 <= (1 - this) Omega_max^2), so that the LQR can "
+        "push every way; a set whose hovers all lie closer to the limit keeps the largest reserve it has "
+        "(with_thrust_headroom)")
     pos_kp: float = Field(4.0, ge=0, description="position P gain [1/s^2]")
     pos_kd: float = Field(3.6, ge=0, description="position D gain [1/s]")
     pos_ki: float = Field(0.5, ge=0, description="position I gain [1/s^3]")
@@ -225,8 +230,11 @@ def rotor_subset(config: Config, vehicle: Vehicle, w) -> np.ndarray:
 def design(config: Config, vehicle: Vehicle, effectiveness, spin_up: bool | None = None) -> PrimaryAxisDesign:
     """The LQR about the operating point for set ``effectiveness`` (n,): rotor margin
     ``config.speed_min_fraction`` with the spin-up schedule, ``config.relaxed_speed_min_fraction``
-    without it (``spin_up``; default :func:`scheduled_spin_up`); rotor speeds within the
-    vehicle's limit (the engine passes the run's, :func:`octoftc.sim.engine.design_vehicle`)."""
+    without it (``spin_up``; default :func:`scheduled_spin_up`); rotor thrusts at most
+    ``1 - config.thrust_headroom`` of the vehicle's limit, if it has one (the engine passes the
+    run's, :func:`octoftc.sim.engine.design_vehicle`), or the largest reserve the set allows
+    (:func:`with_thrust_headroom`): a least-tilt hover otherwise sits on the limit, where the LQR
+    cannot raise that rotor (docs/spinning.md, "With a rotor limit")."""
     w = np.asarray(effectiveness, dtype=float)
     if spin_up is None:
         spin_up = scheduled_spin_up(config, vehicle, w)
@@ -244,17 +252,53 @@ def _design(config_json: str, vehicle: Vehicle, w: tuple, spin_up: bool) -> Prim
     w = np.asarray(w, dtype=float)
     n_in = _n_inputs(vehicle, w)
     frac = config.speed_min_fraction if spin_up else config.relaxed_speed_min_fraction
-    u_max = vehicle.rotor_speed_sq_max
-    u_max = u_max if math.isfinite(u_max) else None
+    c = config
     if n_in == 0 and np.count_nonzero(w > 0) == 1:  # one rotor: its thrust is the only input
-        c = config
         Q = np.diag([c.q_rate, c.q_rate, c.q_axis, c.q_axis, c.q_yaw, c.q_climb, c.q_height, c.q_height_int])
-        return thrust_input_lqr(vehicle, w, Q=Q, R=[[c.r_thrust]], speed_min_fraction=config.relaxed_speed_min_fraction,
-                                u_max=u_max)
-    m = 2 if n_in == 2 else 1
-    qd = [config.q_rate, config.q_rate, config.q_axis, config.q_axis] + ([config.q_yaw] if config.yaw_state else [])
-    return primary_axis_lqr(vehicle, w, Q=np.diag(qd), R=config.r_moment * np.eye(m), speed_min_fraction=frac,
-                            u_max=u_max, yaw=config.yaw_state)
+
+        def solve(u_max):
+            return thrust_input_lqr(vehicle, w, Q=Q, R=[[c.r_thrust]], speed_min_fraction=c.relaxed_speed_min_fraction,
+                                    u_max=u_max)
+    else:
+        qd = [c.q_rate, c.q_rate, c.q_axis, c.q_axis] + ([c.q_yaw] if c.yaw_state else [])
+        R = c.r_moment * np.eye(2 if n_in == 2 else 1)
+
+        def solve(u_max):
+            return primary_axis_lqr(vehicle, w, Q=np.diag(qd), R=R, speed_min_fraction=frac, u_max=u_max,
+                                    yaw=c.yaw_state)
+    u_lim = vehicle.rotor_speed_sq_max
+    if not math.isfinite(u_lim):
+        return solve(None)
+    return with_thrust_headroom(solve, u_lim, c.thrust_headroom)
+
+
+#: Halvings of the thrust-headroom interval when the full headroom leaves no hover (resolution
+#: thrust_headroom / 2^4: 0.3 % of the largest thrust at the default 5 %).
+HEADROOM_BISECTIONS = 4
+
+
+def with_thrust_headroom(solve, u_lim: float, headroom: float):
+    """``solve(u_max)`` (a design about the least-tilt hover with every Omega_i^2 <= u_max [rpm^2])
+    at ``u_max = (1 - h) u_lim`` for the largest reserve h <= ``headroom`` that leaves a hover: h =
+    ``headroom`` if it can, else the largest h found by :data:`HEADROOM_BISECTIONS` halvings of
+    [0, headroom]. A least-tilt hover under a binding limit runs a rotor *at* the limit, where the
+    LQR cannot raise it (storm8 {1, 2} at 10 000 rpm falls within 4 s in still air); a set whose
+    hovers all lie that close to the limit keeps what reserve there is. DesignError if no hover
+    exists within the limit itself."""
+    try:
+        return solve((1.0 - headroom) * u_lim)
+    except DesignError:
+        if headroom == 0.0:
+            raise
+    best = solve(u_lim)  # DesignError: none within the limit either
+    lo, hi = 0.0, headroom
+    for _ in range(HEADROOM_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        try:
+            best, lo = solve((1.0 - mid) * u_lim), mid
+        except DesignError:
+            hi = mid
+    return best
 
 
 def operating_point(config: Config, vehicle: Vehicle, effectiveness):
