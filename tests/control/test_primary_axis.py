@@ -272,3 +272,30 @@ def test_with_thrust_headroom_keeps_the_largest_reserve_the_set_allows():
 
     with pytest.raises(DesignError):
         with_thrust_headroom(never, u_lim, 0.05)
+
+
+def test_desired_attitude_points_the_primary_axis_along_n_des_nearest_the_measured_attitude():
+    """R_d (from the logged phi_d, theta_d, psi_d) carries the body axis n_bar onto n_des; it is the
+    measured attitude when the axis already points there, and level for a level axis pointing up."""
+    from octoftc.control.primary_axis import desired_attitude
+    from octoftc.plant.dynamics import dcm_body_from_earth
+
+    rng = np.random.default_rng(3)
+    R, Rd, att = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3)
+    for _ in range(200):
+        eul = rng.uniform([-0.8, -0.8, -np.pi], [0.8, 0.8, np.pi])
+        dcm_body_from_earth(*eul, R)
+        nb = rng.normal(size=3) * [0.4, 0.4, 0.0] + [0, 0, -1.0]
+        nb /= np.linalg.norm(nb)
+        nd = rng.normal(size=3) * [0.3, 0.3, 0.0] + [0, 0, -1.0]
+        nd /= np.linalg.norm(nd)
+        desired_attitude(R, nb[0], nb[1], nd, att)
+        dcm_body_from_earth(*att, Rd)
+        np.testing.assert_allclose(Rd.T @ nb, nd, atol=1e-12)
+        # the least rotation: no closer attitude does it (the angle between R and R_d is that of the axes)
+        ang = np.arccos(np.clip((np.trace(Rd @ R.T) - 1) / 2, -1, 1))
+        assert ang <= np.arccos(np.clip(nd @ (R.T @ nb), -1, 1)) + 1e-9
+        desired_attitude(R, nb[0], nb[1], R.T @ nb, att)  # already there: the measured attitude
+        np.testing.assert_allclose(att, eul, atol=1e-9)
+        desired_attitude(R, 0.0, 0.0, np.array([0.0, 0.0, -1.0]), att)  # level axis, pointing up
+        np.testing.assert_allclose(att[:2], 0.0, atol=1e-12)

@@ -23,8 +23,8 @@ Per step:
    ``rotors = "trim"`` the ``trim-subset`` allocator maps over the same subset; ``out.priority`` =
    (1, 1, 1, 0).
 
-out.att_d = (phi_d, theta_d, psi) is the roll/pitch at which a level-hover vehicle at the present
-heading would point its body up along n_des (eq. 94-95 convention, for the log only); out.diag =
+out.att_d = (phi_d, theta_d, psi_d): the attitude nearest the measured one that points the operating
+point's primary axis (body) along n_des (:func:`desired_attitude`; for the log only); out.diag =
 (nu_x - n_x, nu_y - n_y, e_x, e_y, e_z) (axis error, position error [m]).
 
 The design is for one fault set (``Config.effectiveness``, or ``build_for(..., w)``, which the
@@ -44,7 +44,7 @@ import numpy as np
 from pydantic import Field
 
 from ...plant.dynamics import dcm_body_from_earth
-from ..._numba import kernel
+from ..._numba import inline_kernel, kernel
 from ...errors import ConfigError, DesignError
 from ...plant.vehicle import Vehicle
 from ...scenarios.stage_config import StageConfig
@@ -347,6 +347,43 @@ def init_state(params: Params) -> State:
     return State(np.zeros(3), np.zeros(5), np.zeros(3), np.zeros((3, 3)))
 
 
+@inline_kernel
+def _least_rotation_apply(kx, ky, kz, c, vx, vy, vz):
+    """Q v for the least rotation Q taking unit a onto unit b, given k = a x b and c = a . b
+    (Rodrigues: Q v = v + k x v + k x (k x v) / (1 + c))."""
+    wx = ky * vz - kz * vy
+    wy = kz * vx - kx * vz
+    wz = kx * vy - ky * vx
+    f = 1.0 / (1.0 + c)
+    return (vx + wx + f * (ky * wz - kz * wy), vy + wy + f * (kz * wx - kx * wz), vz + wz + f * (kx * wy - ky * wx))
+
+
+@kernel
+def desired_attitude(R, nbx, nby, nd, att_d):
+    """att_d = (phi_d, theta_d, psi_d) [rad] of the attitude nearest R (body <- earth, 3x3) that
+    points the body axis n_bar = (nbx, nby, -sqrt(1 - nbx^2 - nby^2)) along the world axis nd
+    (3,): R_d = R Q^T with Q the least rotation taking R^T n_bar onto nd; 3-2-1 angles of R_d
+    (eq. 5 with E1). With n_bar = (0, 0, -1) (a level hover) it is the level vehicle's roll and
+    pitch; in a relaxed hover (n_bar tilted in the body) it is the hover's own tilted attitude."""
+    nbz = -math.sqrt(max(0.0, 1.0 - nbx * nbx - nby * nby))
+    ax = R[0, 0] * nbx + R[1, 0] * nby + R[2, 0] * nbz
+    ay = R[0, 1] * nbx + R[1, 1] * nby + R[2, 1] * nbz
+    az = R[0, 2] * nbx + R[1, 2] * nby + R[2, 2] * nbz
+    kx = ay * nd[2] - az * nd[1]
+    ky = az * nd[0] - ax * nd[2]
+    kz = ax * nd[1] - ay * nd[0]
+    c = ax * nd[0] + ay * nd[1] + az * nd[2]
+    if c < -1.0 + 1e-9:  # opposite axes: no least rotation; report the measured attitude
+        kx = ky = kz = 0.0
+        c = 1.0
+    d00, d01, d02 = _least_rotation_apply(kx, ky, kz, c, R[0, 0], R[0, 1], R[0, 2])
+    d10, d11, d12 = _least_rotation_apply(kx, ky, kz, c, R[1, 0], R[1, 1], R[1, 2])
+    d20, d21, d22 = _least_rotation_apply(kx, ky, kz, c, R[2, 0], R[2, 1], R[2, 2])
+    att_d[0] = math.atan2(d12, d22)
+    att_d[1] = -math.asin(min(1.0, max(-1.0, d02)))
+    att_d[2] = math.atan2(d01, d00)
+
+
 @kernel
 def reset(params, state):
     for i in range(3):
@@ -358,7 +395,6 @@ def step(params, state, t, dt, meas, ref, report, out):
     """One control step (module docstring). ``meas.x`` is the measured 12-state, ``ref`` the
     guidance vector (p_d, v_d, a_d NED, psi_d, psi-dot_d); writes ``out`` (ControllerOutput)."""
     x = meas.x
-    cps, sps = math.cos(x[2]), math.sin(x[2])
     # R (body <- earth), eq. (5) with E1: the plant's one function
     R = state.R
     dcm_body_from_earth(x[0], x[1], x[2], R)
@@ -457,17 +493,12 @@ def step(params, state, t, dt, meas, ref, report, out):
     out.priority[3] = 0.0
     out.zeta[0] = 0.0
     out.zeta[1] = 0.0
-    # log only: level-vehicle roll/pitch that points body up along n_des at heading psi (eq. 94-95)
-    ucx = cps * fx + sps * fy
-    ucy = -sps * fx + cps * fy
-    s_ = ucy / fn
-    if s_ > 1.0:
-        s_ = 1.0
-    elif s_ < -1.0:
-        s_ = -1.0
-    out.att_d[0] = math.asin(s_)
-    out.att_d[1] = math.atan2(-ucx, -fz)
-    out.att_d[2] = x[2]
+    # log only: the attitude nearest the measured one that points the operating point's primary axis
+    # n_bar (body) along n_des (world), as (phi_d, theta_d, psi_d): R_d = R Q^T, Q the least rotation
+    # taking n_w = R^T n_bar onto n_des (:func:`desired_attitude`)
+    nbx = c0 * sb[j0, 2] + c1 * sb[j0 + 1, 2]
+    nby = c0 * sb[j0, 3] + c1 * sb[j0 + 1, 3]
+    desired_attitude(R, nbx, nby, nd, out.att_d)
     out.diag[0] = e[2]
     out.diag[1] = e[3]
     out.diag[2] = ex
