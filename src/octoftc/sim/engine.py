@@ -206,6 +206,23 @@ class Prepared:
     start: str  # "level" | "relaxed-hover": the resolved initial.state
 
 
+def resolve_position_scale(sc: Scenario, F: L.FaultParams) -> Scenario:
+    """``sc`` with the primary-axis controller's ``position_scale = "auto"`` replaced by the first
+    scale whose coupled loop about the hover of the set it is designed for is stable
+    (:func:`octoftc.sim.coupled.choose_position_scale`); 1 where that set has no hover to analyse
+    (the design or the start then says why). The run's resolved scenario records the number."""
+    from .coupled import choose_position_scale
+
+    w = expected_effectiveness(sc, F)
+    if sc.controller.effectiveness is not None:
+        w = np.asarray(sc.controller.effectiveness, dtype=float)
+    try:
+        scale, _ = choose_position_scale(sc, w)
+    except DesignError:
+        scale = 1.0
+    return sc.with_(**{"controller.position_scale": scale})
+
+
 def prepare(sc: Scenario) -> Prepared:
     """The constant inputs of the compiled loop for scenario ``sc``."""
     veh = load_vehicle(sc.vehicle)
@@ -215,6 +232,8 @@ def prepare(sc: Scenario) -> Prepared:
     tr = sc.trajectory
     T = TrajParams(tr.omega_radps, tr.z_des_m, tr.climb_s, tr.ramp_s, tr.amplitude_m, math.radians(tr.psi_d_deg))
     F = fault_params(sc, n)
+    if sc.controller.kind == "primary-axis" and sc.controller.position_scale == "auto":
+        sc = resolve_position_scale(sc, F)
     tm = sc.telemetry
     every = max(1, int(round(1.0 / (tm.rate_hz * sc.dt_s))))
     delay = int(round(tm.delay_s / (every * sc.dt_s)))
@@ -404,7 +423,7 @@ class Simulator:
 
     def __init__(self, scenario: Scenario, seed: int | None = None):
         self.prepared = prepare(scenario)
-        self.scenario = scenario
+        self.scenario = self.prepared.scenario  # as resolved (e.g. controller.position_scale = "auto")
         self.vehicle = self.prepared.vehicle
         self.n_rotors = self.vehicle.n_rotors
         self._u_ext = np.zeros(self.n_rotors)

@@ -38,7 +38,7 @@ import math
 from functools import lru_cache
 from typing import NamedTuple
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
@@ -84,6 +84,10 @@ class Config(StageConfig):
         "fraction of their largest thrust in reserve (Omega_i^2 <= (1 - this) Omega_max^2), so that the LQR can "
         "push every way; a set whose hovers all lie closer to the limit keeps the largest reserve it has "
         "(with_thrust_headroom)")
+    position_scale: Annotated[float, Field(gt=0, le=1)] | Literal["auto"] = Field(
+        "auto", description="the position loop's gains frequency-scaled by s (K_p s^2, K_d s, K_i s^3: every outer "
+        "pole times s); 'auto': the engine picks the first s of 1, 0.71, 0.5, 0.35, 0.25 for which the coupled "
+        "loop about the hover is stable (octoftc.sim.coupled; build_for alone takes 'auto' as 1)")
     pos_kp: float = Field(4.0, ge=0, description="position P gain [1/s^2]")
     pos_kd: float = Field(3.6, ge=0, description="position D gain [1/s]")
     pos_ki: float = Field(0.5, ge=0, description="position I gain [1/s^3]")
@@ -190,9 +194,11 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
         m = Kprev.shape[0]
         K[j, :m, :ns] = Kprev
         E[j, :, :m] = Eprev
+    ps = 1.0 if config.position_scale == "auto" else float(config.position_scale)
     return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), K, E, sb, LM, float(h.body_rate[2]),
                   np.asarray(h.body_velocity, dtype=float).copy(),
-                  float(config.pos_kp), float(config.pos_kd), float(config.pos_ki), float(config.int_max_m_s),
+                  float(config.pos_kp * ps ** 2), float(config.pos_kd * ps), float(config.pos_ki * ps ** 3),
+                  float(config.int_max_m_s),
                   float(vehicle.gravity_mps2 * math.tan(math.radians(config.tilt_cmd_max_deg))),
                   -math.cos(math.radians(config.axis_error_max_deg)), w_true.copy(), w.copy(), bool(spin_up),
                   single, des.K[0].copy() if single else np.zeros(8),
@@ -238,7 +244,8 @@ def design(config: Config, vehicle: Vehicle, effectiveness, spin_up: bool | None
     w = np.asarray(effectiveness, dtype=float)
     if spin_up is None:
         spin_up = scheduled_spin_up(config, vehicle, w)
-    return _design(config.model_dump_json(), vehicle, tuple(w.tolist()), bool(spin_up))
+    # the position loop's scale does not enter the design: one search serves every scale tried
+    return _design(config.model_dump_json(exclude={"position_scale"}), vehicle, tuple(w.tolist()), bool(spin_up))
 
 
 @lru_cache(maxsize=32)
