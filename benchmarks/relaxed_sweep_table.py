@@ -2,6 +2,7 @@
 
     octoftc sweep --healthy all --scenario case4-spin-trim --start auto --seeds 6 --out out/sweep-pa-auto
     python benchmarks/relaxed_sweep_table.py out/sweep-pa-auto
+    python benchmarks/relaxed_sweep_table.py --hold-toml hold.toml --masks out/sweep-pa-auto   # the sets to hold
 
 Per hover class (and, for ``relaxed``, split at the issue's 30-degree tilt): the sets, how many
 complete on every seed, the completed count per seed, and the worst position RMS of a completed
@@ -76,7 +77,35 @@ def tables(folder: str) -> str:
     return "\n".join(lines)
 
 
+def retry_masks(folder: str) -> str:
+    """The sets to fly again in a hover hold, as ``--healthy`` takes them: those that do not complete
+    on every seed, and those that complete with a position RMS above RMS_SCOPE_M."""
+    d = load_results(folder).copy()
+    d["completed"] = d["completed"].astype(bool)
+    ok = d.groupby("mask")["completed"].all()
+    worst = d[d["completed"]].groupby("mask")["position_rms_error_m"].max().reindex(ok.index)
+    return ",".join(m for m in ok.index if not ok[m] or worst[m] > RMS_SCOPE_M)
+
+
+def write_hold_toml(path: str, builtin: str = "case4-spin-trim") -> None:
+    """``builtin`` written out as a hover hold at its start point (no climb, no rose)."""
+    from octoftc.scenarios.builtin import builtin_scenario
+    from octoftc.scenarios.schema import scenario_to_toml
+
+    sc = builtin_scenario(builtin).with_(**{"trajectory.amplitude_m": 0.0, "trajectory.climb_s": 0.0,
+                                            "trajectory.z_des_m": 0.0, "trajectory.ramp_s": 0.0})
+    with open(path, "w") as f:
+        f.write(scenario_to_toml(sc))
+
+
 if __name__ == "__main__":
-    for f in sys.argv[1:]:
+    args = sys.argv[1:]
+    if args[:1] == ["--hold-toml"]:  # --hold-toml FILE: write case4-spin-trim as a hover hold
+        write_hold_toml(args[1])
+        args = args[2:]
+    if args[:1] == ["--masks"]:  # --masks FOLDER: the sets to fly again in a hold, for --healthy
+        print(retry_masks(args[1]))
+        args = args[2:]
+    for f in args:
         print(tables(f))
         print()
