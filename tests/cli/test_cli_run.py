@@ -74,6 +74,6 @@ def test_run_names_the_controllers_own_diagnostics(tmp_path, capsys):
         assert len(names) == 2 and all(len(p) == 2 and p[0] for p in names), (kind, names)
     assert main(["run", "case5-spin", "--out", str(tmp_path / "pa"), "--duration", "11", "--no-plots"]) == 0
     out = capsys.readouterr().out
-    assert "axis error max" in out and "position error max" in out and "inner s" not in out
+    assert "axis error max" in out and "per-axis position error max" in out and "inner s" not in out
     m = json.loads((tmp_path / "pa" / "metrics.json").read_text())
     assert f"position error max {m['outer_s_max']:.3g} m" in out

@@ -81,19 +81,25 @@ def run_figures(res, fig_dir: Path) -> list[Path]:
     axs[2, 1].set_xlabel("t [s]")
     paths.append(_save(fig, f"{title}: desired and measured Euler angles, body rates", fig_dir / "attitude.png"))
 
+    # the controller's two diagnostics (log channels s_phi, s_theta and s_x, s_y, s_z), named by its
+    # kind (DIAG_NAMES): the SMC's switching functions, the others' own errors
+    from ..sim.registry import diag_names
+
+    (n_in, u_in), (n_out, u_out) = diag_names(res.scenario.controller.kind)
     fig, axs = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for a in ["x", "y", "z"]:
-        axs[0].plot(t, c(f"s_{a}"), lw=0.7, label=f"s_{a}")
-    axs[0].set_ylabel("outer s [m/s]")
+    for i, a in enumerate(["x", "y", "z"]):
+        axs[0].plot(t, c(f"s_{a}"), lw=0.7, label=f"s_{a}" if n_out == "outer s" else f"diag[{2 + i}] ({a})")
+    axs[0].set_ylabel(f"{n_out} [{u_out or '-'}]")
     axs[0].legend(fontsize=8, loc="upper right")
-    for a in ["phi", "theta"]:
-        axs[1].plot(t, c(f"s_{a}"), lw=0.5, label=f"s_{a}")
-    axs[1].set_ylabel("inner s [rad/s]")
+    for i, a in enumerate(["phi", "theta"]):
+        axs[1].plot(t, c(f"s_{a}"), lw=0.5, label=f"s_{a}" if n_in == "inner s" else f"diag[{i}]")
+    axs[1].set_ylabel(f"{n_in} [{u_in or '-'}]")
     axs[1].legend(fontsize=8, loc="upper right")
     axs[1].set_xlabel("t [s]")
     for ax in axs:
         ax.grid(alpha=0.3)
-    paths.append(_save(fig, f"{title}: switching functions", fig_dir / "switching.png"))
+    what = "switching functions" if n_in == "inner s" else f"{n_in}, {n_out} (controller {res.scenario.controller.kind})"
+    paths.append(_save(fig, f"{title}: {what}", fig_dir / "switching.png"))
 
     n = res.vehicle.n_rotors
     fig, axs = plt.subplots((n + 1) // 2, 2, figsize=(11, 1.6 * ((n + 1) // 2) + 1), sharex=True, squeeze=False)

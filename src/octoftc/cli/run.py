@@ -134,7 +134,8 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
         (d0, u0), (d1, u1) = diag_names(res.scenario.controller.kind)
         typer.echo(f"  position RMS {_fmt(m['position_rms_error_m'], '.4f')} m, tilt RMS "
                    f"{_fmt(m['tilt_rms_deg'], '.2f')} deg, {d0} max {_fmt(m['inner_s_max'], '.3g')}"
-                   f"{' ' + u0 if u0 else ''}, {d1} max {_fmt(m['outer_s_max'], '.3g')}{' ' + u1 if u1 else ''}")
+                   f"{' ' + u0 if u0 else ''}, {d1} max {_fmt(m['outer_s_max'], '.3g')}{' ' + u1 if u1 else ''} "
+                   "(after the climb; diagnostics from the measured state)")
     else:
         typer.echo(f"  stopped at t = {res.failure['time_s']:.3f} s: {res.failure['reason']}", err=True)
     if m.get("non_finite"):

@@ -80,7 +80,8 @@ def _lines(label: str, a, b=None) -> list[str]:
     else:
         out.append("  (c) relaxed hovers: none")
     if b is not None:
-        out.append(_spin_up_line(b))
+        out.append(_spin_up_line(b) if a.hover_class != "none" else
+                   "  spin-up from a level start: no hover within the limits to spin up to")
     return out
 
 

@@ -54,7 +54,7 @@ KIND = "primary-axis"
 
 #: out.diag[0:2] = nu - n (axis error), out.diag[2:5] = p_d - p (their maxima: the metrics
 #: inner_s_max, outer_s_max).
-DIAG_NAMES = (("axis error", ""), ("position error", "m"))
+DIAG_NAMES = (("axis error", ""), ("per-axis position error", "m"))
 
 
 #: Fault set the conformance suite (tests/sim/test_conformance.py) hovers this kind on: it is for
