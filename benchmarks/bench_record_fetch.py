@@ -22,50 +22,29 @@ from octoftc.envs.core import Core
 
 
 @numba.njit
-def fetch_ls(h, reps):
+def fetch(h, reps, which):
+    """Take records out of the lists reps times per context: which = 0 the LoopState (borrowed),
+    1 the LoopState (not borrowed), 2 the LoopParams (borrowed), 3 all eight (borrowed)."""
     cl = h[0]
     s = 0.0
     for _ in range(reps):
         for m in range(len(cl.ls)):
-            s += borrowed(cl.ls[m]).status[0]
-    return s
-
-
-@numba.njit
-def fetch_ls_owned(h, reps):
-    cl = h[0]
-    s = 0.0
-    for _ in range(reps):
-        for m in range(len(cl.ls)):
-            s += cl.ls[m].status[0]
-    return s
-
-
-@numba.njit
-def fetch_lp(h, reps):
-    cl = h[0]
-    s = 0.0
-    for _ in range(reps):
-        for m in range(len(cl.lp)):
-            s += borrowed(cl.lp[m]).dt
-    return s
-
-
-@numba.njit
-def fetch_all(h, reps):
-    cl = h[0]
-    s = 0.0
-    for _ in range(reps):
-        for m in range(len(cl.lp)):
-            lp = borrowed(cl.lp[m])
-            S = borrowed(cl.ls[m])
-            borrowed(cl.cp[m])
-            borrowed(cl.cs[m])
-            borrowed(cl.fp[m])
-            borrowed(cl.fs[m])
-            borrowed(cl.ap[m])
-            borrowed(cl.as_[m])
-            s += lp.dt + S.status[0]
+            if which == 0:
+                s += borrowed(cl.ls[m]).status[0]
+            elif which == 1:
+                s += cl.ls[m].status[0]
+            elif which == 2:
+                s += borrowed(cl.lp[m]).dt
+            else:
+                lp = borrowed(cl.lp[m])
+                S = borrowed(cl.ls[m])
+                borrowed(cl.cp[m])
+                borrowed(cl.cs[m])
+                borrowed(cl.fp[m])
+                borrowed(cl.fs[m])
+                borrowed(cl.ap[m])
+                borrowed(cl.as_[m])
+                s += lp.dt + S.status[0]
     return s
 
 
@@ -74,13 +53,13 @@ def main(m: int = 16, reps: int = 20_000) -> None:
     rng = np.random.default_rng(0)
     for i in range(m):
         c.reset_one(i, rng)
-    for f, label in ((fetch_ls, "LoopState, borrowed"), (fetch_ls_owned, "LoopState, not borrowed"),
-                     (fetch_lp, "LoopParams, borrowed"), (fetch_all, "all eight records, borrowed")):
-        f(c.list, 1)  # compile
+    for which, label in enumerate(("LoopState, borrowed", "LoopState, not borrowed", "LoopParams, borrowed",
+                                   "all eight records, borrowed")):
+        fetch(c.list, 1, which)  # compile
         best = float("inf")
         for _ in range(3):
             t = time.process_time()
-            f(c.list, reps)
+            fetch(c.list, reps, which)
             best = min(best, time.process_time() - t)
         print(f"{label:30s} {best / (reps * m) * 1e9:6.0f} ns per context")
 
