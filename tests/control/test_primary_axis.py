@@ -299,3 +299,15 @@ def test_desired_attitude_points_the_primary_axis_along_n_des_nearest_the_measur
         np.testing.assert_allclose(att, eul, atol=1e-9)
         desired_attitude(R, 0.0, 0.0, np.array([0.0, 0.0, -1.0]), att)  # level axis, pointing up
         np.testing.assert_allclose(att[:2], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("bad", [True, "0.5", 1.5, 0, -0.1, float("nan"), "AUTO"])
+def test_position_scale_is_auto_or_a_number_in_0_1(bad):
+    from octoftc.scenarios.schema import parse_scenario
+
+    with pytest.raises(ConfigError) as e:
+        parse_scenario({"controller": {"kind": "primary-axis", "position_scale": bad}})
+    assert "controller.position_scale" in str(e.value) and "(0, 1]" in str(e.value)
+    for good in ("auto", 0.25, 1):
+        assert parse_scenario({"controller": {"kind": "primary-axis", "position_scale": good}}).controller.position_scale \
+            in ("auto", 0.25, 1.0)

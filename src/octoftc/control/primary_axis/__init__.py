@@ -38,10 +38,10 @@ import math
 from functools import lru_cache
 from typing import NamedTuple
 
-from typing import Annotated, Literal
+from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from ...plant.dynamics import dcm_body_from_earth
 from ..._numba import inline_kernel, kernel
@@ -84,11 +84,20 @@ class Config(StageConfig):
         "fraction of their largest thrust in reserve (Omega_i^2 <= (1 - this) Omega_max^2), so that the LQR can "
         "push every way; a set whose hovers all lie closer to the limit keeps the largest reserve it has "
         "(with_thrust_headroom)")
-    position_scale: Annotated[float, Field(gt=0, le=1)] | Literal["auto"] = Field(
+    position_scale: float | Literal["auto"] = Field(
         "auto", description="the position loop's gains frequency-scaled by s (K_p s^2, K_d s, K_i s^3: every outer "
         "pole times s); 'auto': the engine picks the first s of 1, 0.71, 0.5, 0.35, 0.25 for which the coupled "
         "loop about the hover is stable (octoftc.sim.coupled; build_for alone takes 'auto' as 1)")
     pos_kp: float = Field(4.0, ge=0, description="position P gain [1/s^2]")
+
+    @field_validator("position_scale", mode="before")
+    @classmethod
+    def _scale(cls, v):
+        if v == "auto" and isinstance(v, str):
+            return v
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 < float(v) <= 1.0):
+            raise ValueError(f"must be 'auto' or a number in (0, 1] (got {v!r})")
+        return float(v)
     pos_kd: float = Field(3.6, ge=0, description="position D gain [1/s]")
     pos_ki: float = Field(0.5, ge=0, description="position I gain [1/s^3]")
     int_max_m_s: float = Field(2.0, gt=0, description="clamp of each position integral [m s]")
