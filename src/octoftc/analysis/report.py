@@ -212,7 +212,11 @@ def render_report(metrics: dict, stats: dict, seed_table: dict, wall: float) -> 
         L.append(f"| {name} | {'yes' if m['completed'] else 'no' + fail + exp} | {_fmt(m['position_rms_error_m'])} | "
                  f"{_fmt(m['altitude_rms_error_m'])} | {_fmt(m['tilt_rms_deg'])} | {_fmt(m['inner_s_max'])} | "
                  f"{_fmt(m['outer_s_max'])} | {_fmt(m['yaw_rate_mean_dps'])} | {_fmt(m['saturated_fraction'])} |")
-    L.append("\nAll columns but 'saturated' (share of all steps with a healthy rotor on a bound) are after the climb.\n")
+    L.append("\nAll columns but 'saturated' (share of all steps with a healthy rotor on a bound) are after the climb. "
+             "'inner s max' and 'outer s max' are the metrics inner_s_max and outer_s_max: the largest |diag[0:2]| and "
+             "|diag[2:5]| of the controller that flew, i.e. the SMC's switching functions, and for the primary-axis "
+             "runs (`*-spin`, quad-x, `storm8-1rotor`, `hexa-2adj`) its axis error and per-axis position error [m] "
+             "(`DIAG_NAMES`, docs/architecture.md).\n")
     L.append("## Wind (Fig. 3)\n")
     x1 = stats["case1"]
     L.append("| claim | paper | measured (case1, seed 1, whole run) | verdict |\n|---|---|---|---|")
