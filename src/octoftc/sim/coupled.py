@@ -17,9 +17,9 @@ mu of its Jacobian there (central differences, each column two flights of N step
 Floquet multipliers over N dt: stable iff every |mu| < 1; the growth rate is ln(max |mu|)/(N dt).
 psi is left out: turning the whole vehicle about the vertical is the symmetry (multiplier 1).
 
-Measured (``python benchmarks/design_decay.py --floquet``): hexa with rotors 1 and 2 left grows
-at +2.8 1/s with the default position gains and flies in no run; storm8 {1, 4} grows at
-+0.11 1/s, a limit cycle of 8 cm in still air.
+Measured (``python benchmarks/design_decay.py --vehicle V --fly MASK --scales ... --hold``): hexa
+with rotors 1 and 2 left grows at +2.8 1/s with the default position gains and flies in no run;
+storm8 {1, 4} grows at +0.11 1/s, a limit cycle of 8 cm in still air.
 """
 
 from __future__ import annotations
@@ -76,31 +76,26 @@ def coupled_stability(sc, n_steps: int = FLOQUET_STEPS, newton: int = NEWTON_ITE
     (:func:`analysis_scenario` makes one)."""
     from .engine import Simulator
 
-    def flight(dz):
+    def G(z):
+        """The turned-back N-step map from z (None if the loop leaves its envelope)."""
         sim = Simulator(sc)
         c = sim.context
-        x, xi = c.ls.x, c.cs.xi
-        x[list(_Z_STATE)] += dz[:11]
-        xi[:] += dz[11:]
-        x_start = x.copy()
+        x = c.ls.x
+        x[list(_Z_STATE)] = z[:11]
+        c.cs.xi[:] = z[11:]
+        psi0 = x[2]
         sim.advance(n_steps)
-        if sim.done:
-            return None
-        return _turned_back(c.ls.x, c.cs.xi, c.ls.x[2] - x_start[2], c.ls.ref[0:2])
+        return None if sim.done else _turned_back(x, c.cs.xi, x[2] - psi0, c.ls.ref[0:2])
 
-    first = Simulator(sc).context
-    z0 = np.r_[first.ls.x[list(_Z_STATE)], first.cs.xi]
-
-    def G(z):
-        return flight(z - z0)
-
-    z = z0.copy()
+    start = Simulator(sc).context  # the hover start (x0) and zero integrals
+    z = np.r_[start.ls.x[list(_Z_STATE)], start.cs.xi]
+    diverged = CoupledStability(np.full(len(z), np.inf + 0j), math.inf, math.inf, True)
     J = None
     res = math.inf
     for it in range(newton + 1):
         g = G(z)
         if g is None:
-            return CoupledStability(np.full(len(z0), np.inf + 0j), math.inf, math.inf, True)
+            return diverged
         res = float(np.max(np.abs(g - z)))
         cols = []
         for j in range(len(z)):
@@ -108,7 +103,7 @@ def coupled_stability(sc, n_steps: int = FLOQUET_STEPS, newton: int = NEWTON_ITE
             e[j] = eps
             gp, gm = G(z + e), G(z - e)
             if gp is None or gm is None:
-                return CoupledStability(np.full(len(z0), np.inf + 0j), math.inf, res, True)
+                return diverged._replace(residual=res)
             cols.append((gp - gm) / (2 * eps))
         J = np.array(cols).T
         if it == newton or res < 1e-10:
@@ -136,8 +131,9 @@ def _turned_back(x, xi, alpha, p0):
 
 def choose_position_scale(sc, w) -> tuple[float, float]:
     """(scale, growth rate [1/s]): the first of :data:`POSITION_SCALES` whose coupled loop about the
-    hover of set ``w`` (n,) is stable (growth rate < 0), else the one that grows slowest. Kept in
-    memory and on disk (the package's cache folder, named after a digest of every source file)."""
+    hover of set ``w`` (n,) is stable (growth rate < 0), else the one that grows slowest. Kept on
+    disk (the package's cache folder, named after a digest of every source file), so each set is
+    analysed once per source tree, not once per run."""
     d = sc.model_dump()
     for k in ("name", "description", "seed", "wind", "noise", "trajectory", "duration_s", "faults", "fdi",
               "initial", "log_every", "after_s"):
@@ -155,8 +151,7 @@ def choose_position_scale(sc, w) -> tuple[float, float]:
         st = coupled_stability(analysis_scenario(sc, w, s))
         if best is None or st.growth_rate < best[1]:
             best = (s, st.growth_rate)
-        if st.growth_rate < 0.0:
-            best = (s, st.growth_rate)
+        if st.growth_rate < 0.0:  # the first stable scale (it also grows slowest so far)
             break
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -206,16 +206,15 @@ class Prepared:
     start: str  # "level" | "relaxed-hover": the resolved initial.state
 
 
-def resolve_position_scale(sc: Scenario, F: L.FaultParams) -> Scenario:
+def resolve_position_scale(sc: Scenario, veh: Vehicle, F: L.FaultParams) -> Scenario:
     """``sc`` with the primary-axis controller's ``position_scale = "auto"`` replaced by the first
     scale whose coupled loop about the hover of the set it is designed for is stable
     (:func:`octoftc.sim.coupled.choose_position_scale`); 1 where that set has no hover to analyse
     (the design or the start then says why). The run's resolved scenario records the number."""
+    from ..control.primary_axis import design_set
     from .coupled import choose_position_scale
 
-    w = expected_effectiveness(sc, F)
-    if sc.controller.effectiveness is not None:
-        w = np.asarray(sc.controller.effectiveness, dtype=float)
+    w = design_set(sc.controller, veh, expected_effectiveness(sc, F))
     try:
         scale, _ = choose_position_scale(sc, w)
     except DesignError:
@@ -233,7 +232,7 @@ def prepare(sc: Scenario) -> Prepared:
     T = TrajParams(tr.omega_radps, tr.z_des_m, tr.climb_s, tr.ramp_s, tr.amplitude_m, math.radians(tr.psi_d_deg))
     F = fault_params(sc, n)
     if sc.controller.kind == "primary-axis" and sc.controller.position_scale == "auto":
-        sc = resolve_position_scale(sc, F)
+        sc = resolve_position_scale(sc, veh, F)
     tm = sc.telemetry
     every = max(1, int(round(1.0 / (tm.rate_hz * sc.dt_s))))
     delay = int(round(tm.delay_s / (every * sc.dt_s)))

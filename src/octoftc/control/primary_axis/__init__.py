@@ -162,9 +162,7 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
     from ...plant.geometry import effectiveness_matrix
     from .design import lqr_about, moment_directions, spin_schedule
 
-    if config.effectiveness is not None:
-        effectiveness = config.effectiveness
-    w_true = _check_set(np.asarray(effectiveness, dtype=float), vehicle)
+    w_true = design_set(config, vehicle, effectiveness)
     w = rotor_subset(config, vehicle, w_true)
     Bm = effectiveness_matrix(vehicle)
     spin_up = scheduled_spin_up(config, vehicle, w)
@@ -321,10 +319,16 @@ def operating_point(config: Config, vehicle: Vehicle, effectiveness):
     """The relaxed hover (:class:`~octoftc.plant.equilibria.RelaxedHover`) that :func:`build_for`
     linearises about for set ``effectiveness`` (n,) (``config.effectiveness`` takes precedence):
     where a run with ``initial.state = "relaxed-hover"`` starts. Raises DesignError if none."""
+    w = rotor_subset(config, vehicle, design_set(config, vehicle, effectiveness))
+    return design(config, vehicle, w).hover
+
+
+def design_set(config: Config, vehicle: Vehicle, effectiveness) -> np.ndarray:
+    """The fault set (n,) the design is for: ``config.effectiveness`` when given, else
+    ``effectiveness`` (the set the run's FDI will report); ConfigError if it is not n values in [0, 1]."""
     if config.effectiveness is not None:
         effectiveness = config.effectiveness
-    w = rotor_subset(config, vehicle, _check_set(np.asarray(effectiveness, dtype=float), vehicle))
-    return design(config, vehicle, w).hover
+    return _check_set(np.asarray(effectiveness, dtype=float), vehicle)
 
 
 def _n_inputs(vehicle: Vehicle, w) -> int:
@@ -472,8 +476,10 @@ def step(params, state, t, dt, meas, ref, report, out):
     e = state.e
     e[0] = x[6] - (c0 * sb[j0, 0] + c1 * sb[j0 + 1, 0])
     e[1] = x[7] - (c0 * sb[j0, 1] + c1 * sb[j0 + 1, 1])
-    e[2] = nux - (c0 * sb[j0, 2] + c1 * sb[j0 + 1, 2])
-    e[3] = nuy - (c0 * sb[j0, 3] + c1 * sb[j0 + 1, 3])
+    nbx = c0 * sb[j0, 2] + c1 * sb[j0 + 1, 2]  # the scheduled primary axis n_bar (body), x and y
+    nby = c0 * sb[j0, 3] + c1 * sb[j0 + 1, 3]
+    e[2] = nux - nbx
+    e[3] = nuy - nby
     e[4] = x[8] - (c0 * sb[j0, 4] + c1 * sb[j0 + 1, 4])
     E = params.E
     Lm = c0 * LMb[j0, 0] + c1 * LMb[j0 + 1, 0]
@@ -512,8 +518,6 @@ def step(params, state, t, dt, meas, ref, report, out):
     # log only: the attitude nearest the measured one that points the operating point's primary axis
     # n_bar (body) along n_des (world), as (phi_d, theta_d, psi_d): R_d = R Q^T, Q the least rotation
     # taking n_w = R^T n_bar onto n_des (:func:`desired_attitude`)
-    nbx = c0 * sb[j0, 2] + c1 * sb[j0 + 1, 2]
-    nby = c0 * sb[j0, 3] + c1 * sb[j0 + 1, 3]
     desired_attitude(R, nbx, nby, nd, out.att_d)
     out.diag[0] = e[2]
     out.diag[1] = e[3]
