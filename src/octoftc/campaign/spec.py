@@ -445,8 +445,12 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
         raise _bad("--after", after_s, f"the start of the metrics window must be in [0, duration = {dur:g} s)")
     if not math.isfinite(fdi_delay_s) or fdi_delay_s < 0:
         raise _bad("--fdi-delay", fdi_delay_s, "the FDI delay must be >= 0 s")
-    if rotor_speed_max_rpm is not None and (not math.isfinite(rotor_speed_max_rpm) or rotor_speed_max_rpm <= 0):
-        raise _bad("--rotor-speed-max", rotor_speed_max_rpm, "the rotor speed limit must be a positive rpm")
+    from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM
+
+    if rotor_speed_max_rpm is not None and (not math.isfinite(rotor_speed_max_rpm) or not
+                                            0 < rotor_speed_max_rpm <= ROTOR_SPEED_LIMIT_RPM):
+        raise _bad("--rotor-speed-max", rotor_speed_max_rpm, f"the rotor speed limit must be a positive rpm, at "
+                   f"most {ROTOR_SPEED_LIMIT_RPM:g}")
     if start is None:
         start = base.initial.state
     if start not in ("level", "relaxed-hover", "auto"):

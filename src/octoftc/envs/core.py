@@ -82,6 +82,34 @@ class Core:
         def bad(field, value, why):
             raise ConfigError(f"{field} = {value!r}: {why}", field=field, value=value)
 
+        def positive(field, v, hi=math.inf):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
+                    math.isfinite(v) and 0 < v <= hi):
+                bad(field, v, f"must be a finite number in (0, {hi:g}]")
+            return float(v)
+
+        def triple(field, v):
+            try:
+                ok = len(v) == 3
+            except TypeError:
+                ok = False
+            if not ok:
+                bad(field, v, "must be 3 finite numbers > 0 (roll, pitch, yaw)")
+            return tuple(positive(f"{field}[{i}]", x) for i, x in enumerate(v))
+
+        thrust_max_weights = positive("thrust_max_weights", thrust_max_weights, 100.0)
+        rate_max_radps, k_rate = triple("rate_max_radps", rate_max_radps), triple("k_rate", k_rate)
+        if omega_max_rpm is not None:
+            from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM
+
+            omega_max_rpm = positive("omega_max_rpm", omega_max_rpm, ROTOR_SPEED_LIMIT_RPM)
+        if duration_s is not None:
+            duration_s = positive("duration_s", duration_s, 1e6)
+        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not isinstance(
+                max_episode_steps, (int, np.integer)) or not 1 <= max_episode_steps <= 10**8):
+            bad("max_episode_steps", max_episode_steps, "must be an integer in [1, 1e8]")
+        physics_dt_s = positive("physics_dt_s", physics_dt_s, 1.0)
+        agent_dt_s = positive("agent_dt_s", agent_dt_s, 10.0)
         if task not in TASKS:
             bad("task", task, f"known tasks: {', '.join(TASKS)}")
         if action_mode not in ACTION_MODES:
@@ -136,6 +164,9 @@ class Core:
         # the vehicles and their one typed list
         self.m = int(num_envs)
         self.sims = [E.Simulator(self.base_scenario) for _ in range(self.m)]
+        for i, s in enumerate(self.sims):  # a result describes the episode flown (its faults, its seed)
+            s.result_scenario = (lambda i=i: self.episode_scenario(i) if self.episode[i] is not None
+                                 else self.base_scenario)
         self.k_action = 4 if action_mode == "rates" else n
         self.setpoint = np.zeros((self.m, 4))
         ctxs = []
@@ -212,6 +243,7 @@ class Core:
             seed = int(sim_seed)
         self.episode[m] = (faults, seed)
         sim = self.sims[m]
+        sim.seed = seed
         c = self.contexts[m]
         prep = sim.prepared
         _copy_into(L.FaultParams(*faults), c.lp.F, "lp.F")
@@ -237,6 +269,24 @@ class Core:
         K.observe(self.list, m, self.mode, self.fdi_obs, self.cfg, self.last_action, self.bounds, self.scratch,
                   self.obs, self.out)
         self.out[m, K.OUT_REWARD] = 0.0
+
+    def check_actions(self, actions, shape: tuple, field: str = "action") -> np.ndarray:
+        """``actions`` as a float array of exactly ``shape`` with every entry finite, else a
+        ConfigError naming ``field`` (a NaN action is not a silent 'motor off')."""
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{field} = {actions!r}: must be numbers of shape {shape}", field=field,
+                              value=actions) from None
+        if a.shape != shape:
+            raise ConfigError(f"{field} has shape {a.shape}; expected {shape} ({self.action_mode} action of "
+                              f"{self.k_action} values)", field=field, value=actions)
+        if not np.isfinite(a).all():
+            i = tuple(np.argwhere(~np.isfinite(a))[0].tolist())
+            raise ConfigError(f"{field}{list(i)} = {a[i]!r}: every action must be finite (within the action "
+                              "space; out-of-range values are clipped, NaN and infinities are refused)",
+                              field=field, value=actions)
+        return a
 
     def step(self, actions) -> None:
         """One agent step of every vehicle (one compiled call)."""

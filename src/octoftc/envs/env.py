@@ -6,6 +6,8 @@ Spaces, reward, faults and seeding are documented in docs/gym.md (and in
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
@@ -15,6 +17,23 @@ from gymnasium.vector.utils import batch_space
 from ..errors import ConfigError
 from . import kernels as K
 from .core import Core
+
+
+def _check_reset(seed, options, allowed: tuple, field: str = "seed") -> None:
+    """reset's ``seed`` (None or an integer in [0, 2^63 - 1]) and ``options`` (None or a dict
+    with the ``allowed`` keys): a ConfigError naming the argument, not a raw numpy or dict error."""
+    from ..scenarios.schema import SEED_MAX
+
+    if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
+                             or not 0 <= seed <= SEED_MAX):
+        raise ConfigError(f"{field} = {seed!r}: must be None or an integer in [0, 2^63 - 1]", field=field, value=seed)
+    if options is not None and not isinstance(options, dict):
+        raise ConfigError(f"options = {options!r}: must be None or a dict (keys: {', '.join(allowed) or 'none'})",
+                          field="options", value=options)
+    bad = sorted(map(str, set(options or {}) - set(allowed)))
+    if bad:
+        raise ConfigError(f"reset options {bad} unknown; allowed: {', '.join(allowed) or 'none'}", field="options",
+                          value=options)
 
 
 class OctoEnv(gym.Env):
@@ -46,12 +65,14 @@ class OctoEnv(gym.Env):
         self.render_mode = render_mode
         self._path: list = []
         self._renderer = None
+        self._ended = False
 
     # -- gymnasium API -----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """New episode: faults and the simulator seed from ``self.np_random``. ``options``:
         ``{"sim_seed": s}`` flies wind and noise of scenario seed ``s`` instead of a drawn one
         (to reproduce ``octoftc run`` results; the faults still come from np_random)."""
+        _check_reset(seed, options, ("sim_seed",))
         super().reset(seed=seed)
         opts = dict(options or {})
         sim_seed = opts.pop("sim_seed", None)
@@ -60,13 +81,21 @@ class OctoEnv(gym.Env):
                               value=options)
         self.core.reset_one(0, self.np_random, sim_seed)
         self._path = []
+        self._ended = False
         return self.core.obs[0].copy(), self._info()
 
     def step(self, action):
         c = self.core
-        c.step(np.reshape(action, (1, c.k_action)))
+        a = c.check_actions(action, (c.k_action,))
+        if self._ended:  # the episode is over: nothing flies, no second terminal reward
+            warnings.warn("OctoEnv.step() called after the episode ended (terminated or truncated); call reset(). "
+                          "Returning reward 0 and the final observation.", RuntimeWarning, stacklevel=2)
+            status = int(c.out[0, K.OUT_STATUS])
+            return c.obs[0].copy(), 0.0, status > 0, status == 0, self._info()
+        c.step(a[None, :])
         out = c.out[0]
         status = int(out[K.OUT_STATUS])
+        self._ended = status >= 0
         return (c.obs[0].copy(), float(out[K.OUT_REWARD]), status > 0, status == 0,
                 {"t": float(out[K.OUT_T]), "position_error_m": float(out[K.OUT_POS_ERR])})
 
@@ -125,7 +154,11 @@ class OctoVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, task: str = "hover", **kwargs):
-        kwargs.pop("render_mode", None)
+        render_mode = kwargs.pop("render_mode", None)
+        if render_mode is not None:
+            raise ConfigError(f"render_mode = {render_mode!r}: the vector environment does not render (render_modes "
+                              "= []); render one OctoEnv (gymnasium.make(..., render_mode='rgb_array'))",
+                              field="render_mode", value=render_mode)
         self.core = Core(num_envs, task=task, **kwargs)
         self.num_envs = self.core.m
         self.single_observation_space, self.single_action_space = self.core.spaces()
@@ -135,15 +168,24 @@ class OctoVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, bool)
 
     def reset(self, *, seed=None, options=None):
+        _check_reset(None, options, ())
         if seed is None:
             seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+            _check_reset(seed, None, ())
+            _check_reset(int(seed) + self.num_envs - 1, None, ())
             seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
+            if isinstance(seed, (str, bytes, bool, float)) or not hasattr(seed, "__len__"):
+                raise ConfigError(f"seed = {seed!r}: give None, an integer >= 0 or one per sub-environment",
+                                  field="seed", value=seed)
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ConfigError(f"seed has {len(seeds)} entries; expected num_envs = {self.num_envs}",
                                   field="seed", value=seed)
+            for i, s in enumerate(seeds):
+                if s is not None:
+                    _check_reset(s, None, (), f"seed[{i}]")
         for i, s in enumerate(seeds):
             if s is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(s)
@@ -153,7 +195,7 @@ class OctoVectorEnv(VectorEnv):
 
     def step(self, actions):
         c = self.core
-        c.step(np.reshape(actions, (self.num_envs, c.k_action)))
+        c.step(c.check_actions(actions, (self.num_envs, c.k_action), "actions"))
         out = c.out
         rew = out[:, K.OUT_REWARD].copy()
         status = out[:, K.OUT_STATUS]

@@ -28,6 +28,11 @@ PositiveFloat = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Strict(), Field(allow_inf_nan=False)]
 StrictInt = Annotated[int, Strict()]
+#: The largest rotor speed limit accepted anywhere (vehicle files, scenarios, ``--rotor-speed-max``,
+#: the Gym ``omega_max_rpm``) [rpm]: far above any real rotor, and its square (the loop works in
+#: rpm^2) stays far from overflow (1e154 rpm overflowed ``float ** 2``).
+ROTOR_SPEED_LIMIT_RPM = 1e6
+RotorSpeedLimit = Annotated[float, Strict(), Field(gt=0.0, le=ROTOR_SPEED_LIMIT_RPM, allow_inf_nan=False)]
 
 #: 1 rpm in rad/s.
 RPM_TO_RADPS = 2.0 * math.pi / 60.0
@@ -79,7 +84,7 @@ class Vehicle:
     arm_m: PositiveFloat
     azimuth_deg: tuple[FiniteFloat, ...]
     spin: tuple[StrictInt, ...]
-    rotor_speed_max_rpm: PositiveFloat | None = None
+    rotor_speed_max_rpm: RotorSpeedLimit | None = None
     motor_time_constant_s: NonNegFloat = 0.0
     drag_translational_Nspm: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     drag_rotational_Nmsprad: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)

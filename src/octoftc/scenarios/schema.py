@@ -21,7 +21,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAs
                       ValidationInfo, field_validator, model_validator)
 
 from ..errors import ConfigError, config_error_from_pydantic, read_text_file
-from ..plant.vehicle import Vehicle
+from ..plant.vehicle import RotorSpeedLimit, Vehicle
 from .stage_config import StageConfig, StrictModel
 
 #: Types of the scenario fields. Strict: a boolean is not a number, a string is not a
@@ -170,7 +170,7 @@ class Initial(_Model):
 class Limits(_Model):
     tilt_max_deg: Annotated[float, Strict(), Field(gt=0.0, lt=90.0, allow_inf_nan=False)] = 60.0
     position_error_max_m: Pos = 10.0
-    rotor_speed_max_rpm: Pos | None = Field(None, description="None = the vehicle's limit")
+    rotor_speed_max_rpm: RotorSpeedLimit | None = Field(None, description="None = the vehicle's limit")
 
 
 def _default(stage: str):

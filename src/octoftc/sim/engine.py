@@ -431,11 +431,10 @@ class Simulator:
         self.reset(scenario.seed if seed is None else seed)
 
     def reset(self, seed: int | None = None) -> None:
-        """Back to t = 0 with fresh generators from ``seed`` (default: the scenario's)."""
+        """Back to t = 0 with fresh generators from ``seed`` (default: the last seed given, at
+        first the scenario's). :meth:`result` records the seed flown."""
         if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise ConfigError(f"seed = {seed!r}: must be a non-negative integer", field="seed", value=seed)
-            self.seed = int(seed)
+            self.seed = check_seed(seed)
         self.context = _context(self.prepared, self.seed)
         self._list = context_lists([self.context])
         if self.compile_time_s == 0.0:
@@ -446,18 +445,22 @@ class Simulator:
             self.compile_time_s = time.perf_counter() - t0
         self.wall_time_s = 0.0
 
+    def result_scenario(self) -> Scenario:
+        """The scenario of the flight being flown: the resolved scenario with the seed of the
+        last :meth:`reset` (the Gymnasium core replaces this with the episode's faults too)."""
+        sc = self.scenario
+        return sc if sc.seed == self.seed else sc.model_copy(update={"seed": self.seed})
+
     # -- stepping ----------------------------------------------------------------------
     def advance(self, n_steps: int, rotor_commands=None) -> int:
-        """Fly up to ``n_steps`` steps of dt; returns the steps flown (fewer once the run ends)."""
+        """Fly up to ``n_steps`` steps of dt; returns the steps flown (fewer once the run ends).
+        ``n_steps``: an integer >= 0; ``rotor_commands``: finite, shape (n,) [rpm^2]."""
+        n_steps = check_steps(n_steps)
         ext = rotor_commands is not None
         if ext:
-            u = np.asarray(rotor_commands, dtype=float)
-            if u.shape != (self.n_rotors,):
-                raise ConfigError(f"rotor_commands has shape {u.shape}; expected ({self.n_rotors},) [rpm^2]",
-                                  field="rotor_commands")
-            self._u_ext[:] = u
+            self._u_ext[:] = check_commands(rotor_commands, (self.n_rotors,))
         t0 = time.perf_counter()
-        flown = self._advance(self._list, 0, int(n_steps), self._u_ext, bool(ext))
+        flown = self._advance(self._list, 0, n_steps, self._u_ext, bool(ext))
         self.wall_time_s += time.perf_counter() - t0
         return int(flown)
 
@@ -512,7 +515,7 @@ class Simulator:
     def result(self) -> SimResult:
         """The run so far as a SimResult (``partial`` if it has not ended)."""
         ls = self.context.ls
-        sc = self.scenario
+        sc = self.result_scenario()
         status = int(ls.status[0])
         failure = _failure(sc, status, float(ls.fail_t[0]), int(ls.fail_idx[0]), float(ls.fail_val[0]))
         # an ended run's log rows can no longer change (reset makes a new buffer): shared, not copied
@@ -541,16 +544,24 @@ class BatchSimulator:
         self.reset()
 
     def reset(self, seeds=None) -> None:
+        """Every vehicle back to t = 0; ``seeds``: None or one seed per vehicle."""
+        if seeds is not None:
+            if isinstance(seeds, (str, bytes)) or not hasattr(seeds, "__len__") or len(seeds) != len(self.sims):
+                raise ConfigError(f"seeds = {seeds!r}: give one seed per vehicle ({len(self.sims)}) or None",
+                                  field="seeds", value=seeds)
+            seeds = [check_seed(v, f"seeds[{i}]") for i, v in enumerate(seeds)]
         for i, s in enumerate(self.sims):
             s.reset(None if seeds is None else seeds[i])
         self._list = context_lists([s.context for s in self.sims])
         self._advance = bound_entry(L.advance, self._list, 0, self._u_ext, False)
 
     def advance(self, n_steps: int, rotor_commands=None) -> None:
+        """Fly every vehicle up to ``n_steps`` steps; ``rotor_commands``: finite, (vehicles, n) [rpm^2]."""
+        n_steps = check_steps(n_steps)
         ext = rotor_commands is not None
         if ext:
-            self._u_ext[:] = np.asarray(rotor_commands, dtype=float).reshape(self._u_ext.shape)
-        self._advance(self._list, int(n_steps), self._u_ext, bool(ext))
+            self._u_ext[:] = check_commands(rotor_commands, self._u_ext.shape)
+        self._advance(self._list, n_steps, self._u_ext, bool(ext))
 
     def __len__(self):
         return len(self.sims)
@@ -562,6 +573,8 @@ def simulate(sc: Scenario, chunk_steps: int | None = None) -> SimResult:
 
     One :meth:`Simulator.advance` over the whole run, or chunks of ``chunk_steps`` (so
     that a signal handler can interrupt between chunks)."""
+    if chunk_steps is not None:
+        chunk_steps = check_steps(chunk_steps, "chunk_steps", 1)
     sim = Simulator(sc)
     n = sim.prepared.lp.n_total
     if chunk_steps is None:
@@ -570,3 +583,39 @@ def simulate(sc: Scenario, chunk_steps: int | None = None) -> SimResult:
         while not sim.done:
             sim.advance(chunk_steps)
     return sim.result()
+
+
+#: The largest step count of one advance call (the kernel's int64).
+STEPS_MAX = 2**63 - 1
+
+
+def check_seed(seed, field: str = "seed") -> int:
+    """A seed as int: an integer in [0, 2^63 - 1] (not a bool, not a float); else ConfigError."""
+    from ..scenarios.schema import SEED_MAX
+
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= SEED_MAX:
+        raise ConfigError(f"{field} = {seed!r}: must be an integer in [0, 2^63 - 1]", field=field, value=seed)
+    return int(seed)
+
+
+def check_steps(n, field: str = "n_steps", lo: int = 0) -> int:
+    """A step count as int: an integer in [lo, 2^63 - 1] (not a bool, float or string); else ConfigError."""
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or not lo <= n <= STEPS_MAX:
+        raise ConfigError(f"{field} = {n!r}: must be an integer in [{lo}, 2^63 - 1]", field=field, value=n)
+    return int(n)
+
+
+def check_commands(u, shape: tuple, field: str = "rotor_commands") -> np.ndarray:
+    """Rotor commands [rpm^2] as a float array of exactly ``shape``, every entry finite; else ConfigError."""
+    try:
+        a = np.asarray(u, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{field} = {u!r}: must be numbers [rpm^2] of shape {shape}", field=field,
+                          value=u) from None
+    if a.shape != tuple(shape):
+        raise ConfigError(f"{field} has shape {a.shape}; expected {tuple(shape)} [rpm^2]", field=field, value=u)
+    if not np.isfinite(a).all():
+        bad = np.argwhere(~np.isfinite(a))[0]
+        raise ConfigError(f"{field}{list(bad.tolist())} = {a[tuple(bad)]!r}: every command must be finite [rpm^2] "
+                          "(NaN is not 'motor off'; use 0)", field=field, value=u)
+    return a
