@@ -178,3 +178,13 @@ def test_report_without_onset_zero(small, tmp_path):
     assert "wind, faults in flight at 0.5 s)" in text and "wind, faults from the start)" not in text
     assert "Only onset 0.5 s was flown" in text
     assert (tmp_path / "figures" / "compare_survival_by_size.png").is_file()
+
+
+def test_report_prints_na_where_there_is_no_value(small, tmp_path):
+    """Issue 25 item 7: a completed set without an RMS (no sample after the climb) printed '[, ]'."""
+    from octoftc.campaign.compare import write_report
+
+    df = load_results(small)
+    df.loc[df["controller"] == "px4", "position_rms_error_m"] = float("nan")
+    text = write_report(tmp_path, df=df).read_text()
+    assert "[, ]" not in text and "| n/a" in text

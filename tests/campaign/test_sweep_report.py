@@ -162,33 +162,31 @@ def test_offline_by_default_cdn_on_request(sweep, tmp_path):
     assert off.stat().st_size > 1_000_000 > on.stat().st_size
 
 
-def _spec_kwargs(cmd: str) -> dict:
+class _Stop(Exception):
+    pass
+
+
+def cli_spec(cmd: str, monkeypatch):
+    """The SweepSpec that the command line ``cmd`` (octoftc sweep or compare) builds, parsed by
+    the real CLI (run_sweep replaced by a stub: nothing is flown or written)."""
+    from octoftc.campaign import driver
+    from octoftc.cli import main
+
+    got = {}
+
+    def fake(spec, out, **kw):
+        got["spec"] = spec
+        raise _Stop
+
+    monkeypatch.setattr(driver, "run_sweep", fake)
     args = shlex.split(cmd)
-    assert args[:2] == ["octoftc", "sweep"]
-    names = {"--healthy": "healthy", "--effectiveness": "effectiveness", "--onset": "onsets", "--seed": "seed",
-             "--seeds": "seeds", "--scenario": "scenario", "--duration": "duration_s", "--after": "after_s",
-             "--fdi-delay": "fdi_delay_s", "--rotor-speed-max": "rotor_speed_max_rpm"}
-    kw, i = {}, 2
-    while i < len(args):
-        a = args[i]
-        if a == "--out":
-            i += 2
-            continue
-        if a == "--no-wind":
-            kw["wind"] = False
-        elif a == "--no-noise":
-            kw["noise"] = False
-        else:
-            v = args[i + 1]
-            kw[names[a]] = int(v) if a in ("--seed", "--seeds") else (float(v) if a in (
-                "--duration", "--after", "--fdi-delay", "--rotor-speed-max") else v)
-            i += 1
-        i += 1
-    return kw
+    assert args[0] == "octoftc" and args[1] in ("sweep", "compare")
+    with pytest.raises(_Stop):
+        main(args[1:] + ["--quiet"])
+    return got["spec"]
 
 
-def test_refly_commands_rebuild_the_same_runs(sweep):
-    from octoftc.campaign import build_spec
+def test_refly_commands_rebuild_the_same_runs(sweep, monkeypatch):
     from octoftc.scenarios.schema import parse_scenario
     from octoftc.sim.engine import simulate
 
@@ -196,7 +194,7 @@ def test_refly_commands_rebuild_the_same_runs(sweep):
     sets = R.set_summaries(df, man["spec"])
     by_run = {(r.label, r.level, r.onset_s, r.seed): r for r in spec.runs}
     for rec in sets:
-        new = build_spec(**_spec_kwargs(rec["sweep_command"]))
+        new = cli_spec(rec["sweep_command"], monkeypatch)
         assert new.n_runs == int((df["set"] == rec["set"]).sum())
         for run in new.runs:
             old = by_run[(run.label, run.level, run.onset_s, run.seed)]
@@ -235,3 +233,129 @@ def test_cli(sweep, tmp_path, capsys):
     assert "--out" in capsys.readouterr().err
     assert main(["sweep-report", str(tmp_path / "none")]) == 2
     assert "DIR" in capsys.readouterr().err
+
+
+# -- issue 25 -----------------------------------------------------------------------------
+def _frame_of(spec):
+    """The result columns the refly commands read, for every run of ``spec`` (nothing flown)."""
+    import pandas as pd
+
+    return pd.DataFrame([{"set": r.label, "effectiveness_level": r.level, "onset_s": r.onset_s, "seed": r.seed,
+                          "controller": spec.controller_of(r), "wind_preset": spec.wind_of(r),
+                          "fdi": r.fdi or spec.base.fdi.kind, "run_index": r.index} for r in spec.runs])
+
+
+REFLY_SPECS = [
+    dict(healthy="case4,10001000", sequence_s=1.0, onsets="0.5", duration_s=2.0, fdis="oracle,kalman"),
+    dict(healthy="case4", start="auto", effectiveness="1,0.7", duration_s=2.5, after_s=0.3, seeds=2, seed=11,
+         wind=False, noise=False, fdi_delay_s=0.01, rotor_speed_max_rpm=9123.456789),
+    dict(healthy="11111111,case5", onsets="0,0.25", duration_s=1.2345678, fdis="smo"),
+    dict(healthy="case4", controllers="smc,px4", winds="paper-indoor,light", duration_s=2.0, after_s=0.5),
+]
+
+
+@pytest.mark.parametrize("kw", REFLY_SPECS)
+def test_refly_command_keeps_every_option(kw, monkeypatch):
+    """Item 2: the refly command dropped --sequence, --start, --fdi, --wind and the controller
+    (and printed floats with :g). Parsed by the real CLI, it builds every run of the set with
+    the same scenario (a run is a pure function of its scenario: bit for bit)."""
+    from octoftc.campaign import build_spec
+    from octoftc.campaign.compare import build_compare_spec
+
+    spec = (build_compare_spec if "controllers" in kw else build_spec)(**kw)
+    sj = json.loads(spec.to_json())
+    df = _frame_of(spec)
+    old = {(r.label, r.level, r.onset_s, r.seed, spec.controller_of(r), spec.wind_of(r), r.fdi): r for r in spec.runs}
+    groups = R.axis_groups(df, sj)
+    assert len(groups) == max(1, len(spec.controllers)) * max(1, len(spec.winds)) * max(1, len(spec.fdis))
+    for axis, g in groups:
+        for label in dict.fromkeys(g["set"]):
+            cmd = R.refly_sweep_command(label, g[g["set"] == label], sj, axis)
+            new = cli_spec(cmd, monkeypatch)
+            assert new.n_runs == int((g["set"] == label).sum())
+            for run in new.runs:
+                o = old[(run.label, run.level, run.onset_s, run.seed, new.controller_of(run), new.wind_of(run),
+                         run.fdi)]
+                a, b = new.scenario_for(run).model_dump(), spec.scenario_for(o).model_dump()
+                a.pop("name"), b.pop("name")
+                assert a == b, cmd
+
+
+def test_report_vehicle_comes_from_the_stored_scenario(tmp_path):
+    """Item 3: the vehicle was read from the scenario file as it is now (moved: exit 2; edited:
+    another vehicle, silently)."""
+    from octoftc.campaign import build_spec
+
+    f = tmp_path / "hexa.toml"
+    f.write_text('name = "h"\nvehicle = "hexa"\nduration_s = 1.0\n')
+    spec = json.loads(build_spec(scenario=str(f), healthy="111111").to_json())
+    f.write_text('name = "h"\nvehicle = "quad-x"\nduration_s = 1.0\n')  # edited
+    assert R.sweep_vehicle(spec).n_rotors == 6
+    f.unlink()  # moved
+    assert R.sweep_vehicle(spec).n_rotors == 6
+
+
+def test_axes_get_one_map_and_table_each(sweep):
+    """Item 4: a folder with two detectors (or controllers) merged them in one ring and one row."""
+    import pandas as pd
+
+    d, spec, df, man = sweep
+    other = df.assign(fdi="kalman", run_index=df["run_index"] + len(df), completed=False,
+                      outcome="diverged", failure_reason="tilt")
+    both = pd.concat([df, other], ignore_index=True)
+    text = R.build_report_html(both, man)
+    figs = plotly_figures(text)
+    assert "survivability-0" in figs and "survivability-1" in figs and "survivability" not in figs
+    assert "detector oracle" in text and "detector kalman" in text
+    n = int((df["set"] == "11111110").sum())
+    assert f'<tr id="set-0-11111110">' in text and f'<tr id="set-1-11111110">' in text
+    assert f"<td>{n}/{n}</td>" in text and f"<td>0/{n}</td>" in text  # not {n}/{2n}
+
+
+def test_no_design_has_its_own_category(sweep):
+    """Item 5: a set whose runs have no controller design was shown as diverged."""
+    d, spec, df, man = sweep
+    nd = df.copy()
+    sel = nd["set"] == "11000000"
+    nd.loc[sel, ["completed", "outcome"]] = [False, "no-design"]
+    cats = set_categories(nd.assign(mask=nd["set"]))
+    assert cats["11000000"][0] == "no-design"
+    text = R.build_report_html(nd, man)
+    assert "not flown: no controller design exists" in text and "not flown (no design)" in text
+
+
+def test_interrupted_sweep_says_so(sweep):
+    """Item 6: an interrupted sweep's report said 'N runs of N fault sets'."""
+    d, spec, df, man = sweep
+    part = df[df["set"].isin(["11111110", "10001000"])]
+    text = R.build_report_html(part, man, folder="out/s")
+    assert f"{len(part)} of {spec.n_runs} runs, 2 of 4 fault sets (interrupted" in text
+    assert "octoftc sweep --out out/s --resume" in text
+    assert f"{len(df)} runs of 4 fault sets" in R.build_report_html(df, man)
+
+
+def test_unwritable_out_is_exit_4_and_the_write_is_atomic(sweep, tmp_path, capsys, monkeypatch):
+    """Items 21, 28: an unwritable --out gave a traceback after the work; the write was not atomic."""
+    import pathlib
+
+    from octoftc.cli import main
+
+    d, *_ = sweep
+    f = tmp_path / "file"
+    f.write_text("x")
+    (tmp_path / "dir.html").mkdir()
+    for out in (f / "r.html", tmp_path / "dir.html", pathlib.Path("/proc/octoftc/r.html")):
+        assert main(["sweep-report", str(d), "--out", str(out)]) == 4
+        assert str(out) in capsys.readouterr().err
+    good = tmp_path / "r.html"
+    assert main(["sweep-report", str(d), "--out", str(good)]) == 0
+    before = good.read_bytes()
+    real = pathlib.Path.write_text
+
+    def half(self, text, *a, **k):
+        real(self, text[:100], *a, **k)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pathlib.Path, "write_text", half)
+    assert main(["sweep-report", str(d), "--out", str(good)]) == 4
+    assert good.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["dir.html", "file", "r.html"]

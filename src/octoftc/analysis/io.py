@@ -90,6 +90,47 @@ def safe_metrics(m: dict) -> dict:
     return out
 
 
+# -- atomic files ---------------------------------------------------------------------------
+def check_out_file(path: str | Path, option: str = "--out", suffixes: tuple = ()) -> Path:
+    """Check, before the work, that the file ``path`` can be written: its suffix is one of
+    ``suffixes`` (ConfigError, exit 2), it is not a folder, and its folder exists or can be
+    created and is writable (OutputError naming the path, exit 4)."""
+    path = Path(path)
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise ConfigError(f"{option} = '{path}': the file must end in {' or '.join(suffixes)}", field=option,
+                          value=str(path))
+    try:
+        if path.is_dir():
+            raise IsADirectoryError(errno.EISDIR, "is a folder (give a file name)", str(path))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        probe = path.parent / f".{path.name}.probe-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(f"{option} '{path}' cannot be written: {exc.strerror or exc}", path=path) from None
+    return path
+
+
+def atomic_write(path: str | Path, write, option: str = "--out") -> Path:
+    """``write(tmp)`` into a temporary file beside ``path`` (same suffix), then rename it onto
+    ``path``: a reader sees the previous file or the new one, never a half-written one. An
+    OSError is an OutputError naming the path (the previous file stays); any other exception
+    (KeyboardInterrupt included) also removes the temporary file and propagates."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"{option} '{path}' cannot be written: {exc.strerror or exc}", path=path) from None
+    finally:
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+    return path
+
+
 # -- atomic folders -----------------------------------------------------------------------
 def _pid_alive(pid: int) -> bool:
     try:

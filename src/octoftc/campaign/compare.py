@@ -480,7 +480,12 @@ def _pct(v) -> str:
 
 
 def _m(v) -> str:
-    return "" if v != v else f"{v:.4f}"
+    """A length in m to 4 decimals; ``n/a`` where there is no value (NaN, None)."""
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return "n/a"
+    return "n/a" if f != f else f"{f:.4f}"
 
 
 def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
@@ -550,11 +555,11 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
             for c in ctrls:
                 g = o[(o["controller"] == c) & (o["set"] == s)]
                 if g.empty:
-                    r.append("")
+                    r.append("n/a")
                     continue
                 g = g.iloc[0]
-                cell = f"{_m(g['rms_median_m'])} [{_m(g['rms_q25_m'])}, {_m(g['rms_q75_m'])}]" \
-                    if g["completed"] else ""
+                cell = (f"{_m(g['rms_median_m'])} [{_m(g['rms_q25_m'])}, {_m(g['rms_q75_m'])}]"
+                        if g["completed"] and _m(g["rms_median_m"]) != "n/a" else "n/a" if g["completed"] else "")
                 if g["completed"] < g["runs"]:
                     cell += f" {g['completed']}/{g['runs']} survived ({g['first_failure']})"
                 r.append(cell.strip())

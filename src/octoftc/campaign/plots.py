@@ -28,6 +28,7 @@ CATEGORIES = (
     ("fail-hover", "#e41a1c", "diverged although a level hover is feasible"),
     ("fail-spin", "#ff7f00", "diverged: yaw cannot be balanced (spin-only)"),
     ("fail-nohover", "#d0d0d0", "diverged: no level hover exists"),
+    ("no-design", "#737373", "not flown: no controller design exists (outcome no-design)"),
 )
 COLOURS = {k: c for k, c, _ in CATEGORIES}
 
@@ -43,6 +44,9 @@ def set_categories(df) -> dict[str, tuple[str, float]]:
     out = {}
     for mask, g in df.groupby("mask"):
         frac = float(g["completed"].mean())
+        if "outcome" in g.columns and (g["outcome"] == "no-design").all():  # never flown: not a divergence
+            out[mask] = ("no-design", frac)
+            continue
         pred = g["predicted"].iloc[0]
         mode = g["mode_predicted"].iloc[0]
         err = g["position_rms_error_m"].median()

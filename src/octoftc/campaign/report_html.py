@@ -65,31 +65,67 @@ def _fmt(v, spec: str, none: str = "n/a") -> str:
 
 
 # -- refly commands ------------------------------------------------------------------------
+#: The comparison axes of a spec and the result column of each.
+AXES = (("controllers", "controller", "--controllers"), ("winds", "wind_preset", "--wind"), ("fdis", "fdi", "--fdi"))
+
+
+def _f(v) -> str:
+    """A float as a CLI argument that parses back to the same float (repr, not :g)."""
+    return repr(float(v))
+
+
 def _sweep_args(spec: dict) -> list[str]:
-    """The sweep-wide options of a stored spec as CLI arguments (not the fault set)."""
+    """The sweep-wide options of a stored spec as CLI arguments (not the fault set, not the
+    axes): every option of ``octoftc sweep`` that decides a run."""
     a = ["--scenario", str(spec.get("scenario", "case1"))]
     if spec.get("duration_s") is not None:
-        a += ["--duration", f"{spec['duration_s']:g}"]
+        a += ["--duration", _f(spec["duration_s"])]
     if spec.get("after_s") is not None:
-        a += ["--after", f"{spec['after_s']:g}"]
+        a += ["--after", _f(spec["after_s"])]
     if spec.get("fdi_delay_s"):
-        a += ["--fdi-delay", f"{spec['fdi_delay_s']:g}"]
+        a += ["--fdi-delay", _f(spec["fdi_delay_s"])]
     if spec.get("wind") is False:
         a.append("--no-wind")
     if spec.get("noise") is False:
         a.append("--no-noise")
     if spec.get("rotor_speed_max_rpm") is not None:
-        a += ["--rotor-speed-max", f"{spec['rotor_speed_max_rpm']:g}"]
+        a += ["--rotor-speed-max", _f(spec["rotor_speed_max_rpm"])]
+    if spec.get("sequence_s") is not None:
+        a += ["--sequence", _f(spec["sequence_s"])]
+    if spec.get("start"):
+        a += ["--start", str(spec["start"])]
     return a
 
 
-def refly_sweep_command(label: str, g, spec: dict) -> str:
-    """``octoftc sweep`` flying exactly the runs of one set (same levels, onsets, seeds)."""
-    levels = ",".join(f"{v:g}" for v in sorted(g["effectiveness_level"].unique()))
-    onsets = ",".join(f"{v:g}" for v in sorted(g["onset_s"].unique()))
+def is_comparison(spec: dict) -> bool:
+    """A spec with a controller or wind axis (``octoftc compare``)."""
+    return bool(spec.get("controllers") or spec.get("winds"))
+
+
+def refly_sweep_command(label: str, g, spec: dict, axis: dict | None = None) -> str:
+    """The command flying exactly the runs of one set (same levels, onsets, seeds, and the
+    values ``axis`` of the comparison axes: ``{"controller": ..., "wind_preset": ..., "fdi": ...}``):
+    ``octoftc sweep`` with every option of the stored spec, or ``octoftc compare`` for a
+    comparison (a spec with controllers or winds)."""
+    axis = axis or {}
+    levels = ",".join(_f(v) for v in sorted(g["effectiveness_level"].unique()))
+    onsets = ",".join(_f(v) for v in sorted(g["onset_s"].unique()))
     seeds = sorted(int(s) for s in g["seed"].unique())
-    args = ["octoftc", "sweep", "--healthy", label, "--effectiveness", levels, "--onset", onsets,
-            "--seed", str(seeds[0]), "--seeds", str(seeds[-1] - seeds[0] + 1)] + _sweep_args(spec)
+    seed_args = ["--seed", str(seeds[0]), "--seeds", str(seeds[-1] - seeds[0] + 1)]
+    if is_comparison(spec):
+        args = ["octoftc", "compare", "--healthy", label, "--onset", onsets, *seed_args,
+                "--scenario", str(spec.get("scenario", "case1"))]
+        if spec.get("duration_s") is not None:
+            args += ["--duration", _f(spec["duration_s"])]
+        if spec.get("after_s") is not None:
+            args += ["--after", _f(spec["after_s"])]
+    else:
+        args = ["octoftc", "sweep", "--healthy", label, "--effectiveness", levels, "--onset", onsets,
+                *seed_args] + _sweep_args(spec)
+    for key, col, opt in AXES:
+        if spec.get(key):
+            vals = [axis[col]] if col in axis else list(spec[key])
+            args += [opt, ",".join(str(v) for v in vals)]
     args += ["--out", f"out/refly/{label}"]
     return " ".join(shlex.quote(a) for a in args)
 
@@ -124,9 +160,10 @@ def run_scenario_toml(spec_json: dict | None, run_index: int) -> str | None:
 
 
 # -- set summaries ----------------------------------------------------------------------------
-def set_summaries(df, spec: dict | None = None) -> list[dict]:
+def set_summaries(df, spec: dict | None = None, axis: dict | None = None, group: int | None = None) -> list[dict]:
     """One record per fault set (in the order of first appearance): category, counts and
-    statistics, the tooltip text and the refly commands."""
+    statistics, the tooltip text and the refly commands. ``df`` holds one value of each
+    comparison axis, ``axis`` (see :func:`axis_groups`); ``group`` numbers its table rows."""
     cats = set_categories(df.assign(mask=df["set"]))  # keyed by the set label (masks and case names)
     out = []
     for label in dict.fromkeys(df["set"]):
@@ -153,7 +190,9 @@ def set_summaries(df, spec: dict | None = None) -> list[dict]:
             "worst_run_index": int(worst["run_index"]), "worst_run_id": str(worst["run_id"]),
             "case": CASE_MASKS.get(str(label)) or (str(label) if str(label).startswith("case") else ""),
         }
-        rec["sweep_command"] = refly_sweep_command(str(label), g, spec or {})
+        rec["sweep_command"] = refly_sweep_command(str(label), g, spec or {}, axis)
+        rec["row_id"] = f"set-{label}" if group is None else f"set-{group}-{label}"
+        rec["n_no_design"] = int((g["outcome"] == "no-design").sum()) if "outcome" in g.columns else 0
         rec["run_command"] = (f"octoftc run refly-{label}.toml --out out/refly/{label} && "
                               f"octoftc animate out/refly/{label} --out out/refly/{label}/flight.mp4")
         rec["tooltip"] = tooltip(rec)
@@ -172,7 +211,8 @@ def tooltip(rec: dict) -> str:
                      rec["mode_predicted"]] else ""),
              f"classification: {html.escape(rec['predicted'])}",
              f"outcome: {html.escape(rec['category_text'])}",
-             f"survived: {rec['n_survived']} of {rec['n_runs']} runs",
+             f"survived: {rec['n_survived']} of {rec['n_runs']} runs" + (
+                 f" ({rec['n_no_design']} not flown: no design)" if rec.get("n_no_design") else ""),
              f"position RMS: {rms}",
              f"largest tilt: {_fmt(rec['tilt_max_deg'], '.2f')} deg",
              f"failure: {html.escape(rec['failure_reason']) if rec['failure_reason'] else 'none'}",
@@ -200,7 +240,7 @@ def _ring_layout(sets: list[dict], ncol: int) -> tuple[dict, list, float]:
     return centres, heads, y
 
 
-def survivability_figure(sets: list[dict], azimuth_deg, spin, ncol: int = 14):
+def survivability_figure(sets: list[dict], azimuth_deg, spin, ncol: int = 14, offset: int = 0):
     """Plotly ring diagrams: per category a filled-ring trace (legend) and a hover trace (one
     point per set, its tooltip and its index in ``sets`` as customdata); then the rotor traces."""
     go = _require_plotly()
@@ -210,7 +250,7 @@ def survivability_figure(sets: list[dict], azimuth_deg, spin, ncol: int = 14):
     centres, heads, y_end = _ring_layout(sets, ncol)
     fig = go.Figure()
     circ = np.linspace(0, 2 * np.pi, 33)
-    index = {r["set"]: i for i, r in enumerate(sets)}
+    index = {r["set"]: offset + i for i, r in enumerate(sets)}
     for key, colour, text in CATEGORIES:
         members = [r for r in sets if r["category"] == key]
         if not members:
@@ -345,21 +385,24 @@ _SCRIPT = r"""
 (function () {
   var SETS = %(sets)s;
   var ROWS = %(rows)s;
-  var mapDiv = document.getElementById('survivability');
+  var MAPS = %(maps)s;
   var distDiv = document.getElementById('distribution');
   var box = document.getElementById('refly');
   function show(i) {
     var s = SETS[i];
     box.textContent = s.sweep_command;
     document.getElementById('refly-set').textContent = 'set ' + s.set + ': ';
-    var row = document.getElementById('set-' + s.set);
+    var row = document.getElementById(s.row_id);
     if (row) { row.classList.add('hit'); setTimeout(function () { row.classList.remove('hit'); }, 2500); }
   }
-  if (mapDiv && mapDiv.on) {
-    mapDiv.on('plotly_click', function (ev) {
-      if (ev && ev.points && ev.points.length && ev.points[0].customdata !== undefined) { show(ev.points[0].customdata); }
-    });
-  }
+  MAPS.forEach(function (id) {
+    var mapDiv = document.getElementById(id);
+    if (mapDiv && mapDiv.on) {
+      mapDiv.on('plotly_click', function (ev) {
+        if (ev && ev.points && ev.points.length && ev.points[0].customdata !== undefined) { show(ev.points[0].customdata); }
+      });
+    }
+  });
   var active = {};
   function apply() {
     var sizes = distDiv.data[2].x;
@@ -402,8 +445,80 @@ border: 1px solid #555; border-radius: 50%; vertical-align: middle; } tr.hit { b
 """
 
 
+def sweep_vehicle(spec: dict):
+    """The vehicle of a stored spec: from its resolved scenario (as the runs flew it), never
+    from the scenario file as it is now (moved or edited since); storm8 without a spec."""
+    if spec.get("resolved"):
+        from ..scenarios.schema import parse_scenario
+
+        return parse_scenario(spec["resolved"], source="resolved scenario of the sweep (sweep.json)").vehicle
+    if not spec:
+        return "storm8"
+    from ..scenarios.builtin import resolve_scenario
+
+    return resolve_scenario(spec.get("scenario", "case1")).vehicle
+
+
+def axis_groups(df, spec: dict) -> list[tuple[dict, object]]:
+    """The rows split by the comparison axes (controller, wind preset, detector) that hold
+    more than one value, or that the spec declares: [(axis values, rows)] in order of first
+    appearance; one group ``({}, df)`` without axes. A set's category and counts are never
+    merged over controllers or detectors."""
+    cols = [col for key, col, _ in AXES if col in df.columns and (spec.get(key) or df[col].nunique() > 1)]
+    if not cols:
+        return [({}, df)]
+    out = []
+    for key, g in df.groupby(cols, sort=False, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        out.append(({c: (None if v != v else v) for c, v in zip(cols, key)}, g))
+    return out
+
+
+def axis_title(axis: dict) -> str:
+    names = {"controller": "controller", "wind_preset": "wind", "fdi": "detector"}
+    return ", ".join(f"{names[c]} {v}" for c, v in axis.items())
+
+
+def run_count_text(n_rows: int, n_sets_done: int, spec: dict, folder: str) -> str:
+    """'N runs of M fault sets', or for an interrupted sweep 'N of T runs, M of S fault sets
+    (interrupted; --resume)'."""
+    total, total_sets = None, None
+    if spec:
+        try:
+            from .spec import spec_from_json
+
+            sp = spec_from_json(json.dumps(spec))
+            total, total_sets = sp.n_runs, len(sp.sets)
+        except (ConfigError, KeyError, TypeError, ValueError):
+            pass
+    if total is None or n_rows >= total:
+        return f"{n_rows} runs of {n_sets_done} fault sets"
+    cmd = "compare" if is_comparison(spec) else "sweep"
+    return (f"{n_rows} of {total} runs, {n_sets_done} of {total_sets} fault sets (interrupted; continue with "
+            f"<code>octoftc {cmd} --out {html.escape(folder)} --resume</code>)")
+
+
+def _table_row(r: dict, toml_text: str | None) -> str:
+    if toml_text is not None:
+        href = "data:application/toml;charset=utf-8," + urllib.parse.quote(toml_text)
+        toml_cell = (f'<a download="refly-{html.escape(r["set"])}.toml" href="{href}">refly-'
+                     f'{html.escape(r["set"])}.toml</a> (run {html.escape(r["worst_run_id"])}), then<br>'
+                     f'<code>{html.escape(r["run_command"])}</code>')
+    else:
+        toml_cell = "(the sweep's base scenario cannot be resolved here: use the sweep command)"
+    survived = f'{r["n_survived"]}/{r["n_runs"]}' + (f' ({r["n_no_design"]} no design)' if r.get("n_no_design")
+                                                     else "")
+    return (f'<tr id="{html.escape(r["row_id"])}"><td><code>{html.escape(r["set"])}</code>'
+            f'{" " + html.escape(r["case"]) if r["case"] else ""}</td><td>{r["n_healthy"]}</td>'
+            f'<td><span class="sw" style="background:{r["colour"]}"></span> {html.escape(r["category_text"])}</td>'
+            f'<td>{html.escape(r["mode_predicted"])}</td><td>{html.escape(r["predicted"])}</td>'
+            f'<td>{survived}</td><td>{_fmt(r["rms_median_m"], ".4f")}</td>'
+            f'<td>{_fmt(r["tilt_max_deg"], ".2f")}</td><td>{html.escape(r["failure_reason"]) or "-"}</td>'
+            f'<td><code>{html.escape(r["sweep_command"])}</code><br>{toml_cell}</td></tr>')
+
+
 def build_report_html(df, manifest: dict | None = None, *, cdn: bool = False, vehicle=None,
-                      title: str = "octoftc campaign report") -> str:
+                      title: str = "octoftc campaign report", folder: str = "DIR") -> str:
     """The report page of a result frame (as :func:`octoftc.campaign.store.load_results`
     returns it) as one HTML string.
 
@@ -428,15 +543,15 @@ def build_report_html(df, manifest: dict | None = None, *, cdn: bool = False, ve
     from ..plant.vehicle import Vehicle, load_vehicle
 
     if vehicle is None:
-        vehicle = "storm8"
-        try:
-            from ..scenarios.builtin import resolve_scenario
-
-            vehicle = resolve_scenario(spec.get("scenario", "case1")).vehicle
-        except ConfigError:
-            pass
+        vehicle = sweep_vehicle(spec)
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
-    sets = set_summaries(df, spec)
+    groups = axis_groups(df, spec)
+    many = len(groups) > 1
+    sets_of_group, sets = [], []
+    for k, (axis, g) in enumerate(groups):
+        recs = set_summaries(g, spec, axis, k if many else None)
+        sets_of_group.append(recs)
+        sets += recs
     n_rot = len(sets[0]["mask"])
     if n_rot != veh.n_rotors:
         raise ConfigError(f"the sweep's masks have {n_rot} rotors but the vehicle '{veh.name}' has {veh.n_rotors}",
@@ -445,45 +560,54 @@ def build_report_html(df, manifest: dict | None = None, *, cdn: bool = False, ve
     for r in sets:
         text = run_scenario_toml(spec, r["worst_run_index"])
         if text is not None:
-            tomls[r["set"]] = text
-    fig_map = survivability_figure(sets, veh.azimuth_deg, veh.spin)
-    fig_dist = distribution_figure(df)
+            tomls[r["row_id"]] = text
     js = "cdn" if cdn else True
     cfg = {"displaylogo": False, "responsive": True}
-    div_map = fig_map.to_html(full_html=False, include_plotlyjs=js, div_id="survivability", config=cfg)
+    map_ids, maps_html, tables_html = [], [], []
+    offset = 0
+    for k, ((axis, g), recs) in enumerate(zip(groups, sets_of_group)):
+        div_id = f"survivability-{k}" if many else "survivability"
+        fig_map = survivability_figure(recs, veh.azimuth_deg, veh.spin, offset=offset)
+        offset += len(recs)
+        head = f"<h3>{html.escape(axis_title(axis))}</h3>" if many else ""
+        maps_html.append(head + fig_map.to_html(full_html=False, include_plotlyjs=js if k == 0 else False,
+                                                div_id=div_id, config=cfg))
+        map_ids.append(div_id)
+        rows_html = [_table_row(r, tomls.get(r["row_id"])) for r in recs]
+        tables_html.append(f"""{head}<table><thead><tr><th>set</th><th>healthy</th><th>outcome</th><th>mode</th>
+<th>classification</th><th>survived</th><th>RMS median [m]</th><th>largest tilt [deg]</th><th>failure</th><th>refly</th>
+</tr></thead>
+<tbody>
+{chr(10).join(rows_html)}
+</tbody></table>""")
+    fig_dist = distribution_figure(df)
     div_dist = fig_dist.to_html(full_html=False, include_plotlyjs=False, div_id="distribution", config=cfg)
     first = df.iloc[0]
-    n_ok = int(df["completed"].astype(bool).sum())
-    meta_bits = [f"{len(df)} runs of {len(sets)} fault sets; {n_ok} survived, {len(df) - n_ok} diverged",
+    ok = df["completed"].astype(bool)
+    n_ok = int(ok.sum())
+    n_nd = int((df["outcome"] == "no-design").sum()) if "outcome" in df.columns else 0
+    n_sets_done = len(dict.fromkeys(df["set"]))
+    meta_bits = [run_count_text(len(df), n_sets_done, spec, folder)
+                 + f"; {n_ok} survived, {len(df) - n_ok - n_nd} diverged"
+                 + (f", {n_nd} not flown (no design)" if n_nd else ""),
                  f"scenario {html.escape(str(spec.get('scenario', first['scenario'])))}, vehicle {html.escape(veh.name)}",
                  f"{first['duration_s']:g} s at dt = {first['dt_s']:g} s, wind {'on' if first['wind'] else 'off'}, "
                  f"noise {'on' if first['noise'] else 'off'}, FDI delay {first['fdi_delay_s']:g} s",
                  f"effectiveness level(s) {', '.join(f'{v:g}' for v in sorted(df['effectiveness_level'].unique()))}; "
                  f"onset(s) {', '.join(f'{v:g}' for v in sorted(df['onset_s'].unique()))} s; "
                  f"{df['seed'].nunique()} seed(s)"]
+    if many:
+        meta_bits.append("one map and one table per " + ", ".join(
+            {"controller": "controller", "wind_preset": "wind preset", "fdi": "detector"}[c] for c in groups[0][0]))
     if manifest:
         meta_bits.append(f"octoftc {html.escape(str(manifest.get('octoftc_version', '?')))}, sweep digest "
                          f"{html.escape(str(manifest.get('digest', '?')))}")
-    rows_html = []
-    for r in sets:
-        t = tomls.get(r["set"])
-        if t is not None:
-            href = "data:application/toml;charset=utf-8," + urllib.parse.quote(t)
-            toml_cell = (f'<a download="refly-{html.escape(r["set"])}.toml" href="{href}">refly-'
-                         f'{html.escape(r["set"])}.toml</a> (run {html.escape(r["worst_run_id"])}), then<br>'
-                         f'<code>{html.escape(r["run_command"])}</code>')
-        else:
-            toml_cell = "(the sweep's base scenario cannot be resolved here: use the sweep command)"
-        rows_html.append(
-            f'<tr id="set-{html.escape(r["set"])}"><td><code>{html.escape(r["set"])}</code>'
-            f'{" " + html.escape(r["case"]) if r["case"] else ""}</td><td>{r["n_healthy"]}</td>'
-            f'<td><span class="sw" style="background:{r["colour"]}"></span> {html.escape(r["category_text"])}</td>'
-            f'<td>{html.escape(r["mode_predicted"])}</td><td>{html.escape(r["predicted"])}</td>'
-            f'<td>{r["n_survived"]}/{r["n_runs"]}</td><td>{_fmt(r["rms_median_m"], ".4f")}</td>'
-            f'<td>{_fmt(r["tilt_max_deg"], ".2f")}</td><td>{html.escape(r["failure_reason"]) or "-"}</td>'
-            f'<td><code>{html.escape(r["sweep_command"])}</code><br>{toml_cell}</td></tr>')
-    safe_sets = [{k: r[k] for k in ("set", "sweep_command", "run_command", "category", "n_healthy")} for r in sets]
-    script = _SCRIPT % {"sets": _script_json(safe_sets), "rows": _script_json(_rows_json(df))}
+    safe_sets = [{k: r[k] for k in ("set", "sweep_command", "run_command", "category", "n_healthy", "row_id")}
+                 for r in sets]
+    script = _SCRIPT % {"sets": _script_json(safe_sets), "rows": _script_json(_rows_json(df)),
+                        "maps": _script_json(map_ids)}
+    div_map = "\n".join(maps_html)
+    tables = "\n".join(tables_html)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <meta name="generator" content="octoftc sweep-report (plotly {plotly.__version__})">
@@ -503,11 +627,7 @@ coloured by the outcome; hover a ring for its numbers, click it for the command 
 <p class="meta">The sweep command flies the set's runs again (a sweep is bit for bit reproducible); the TOML is the
 scenario of the set's worst run (the first diverged one, else the largest position RMS error) with the log on, for
 <code>octoftc run</code> and <code>octoftc animate</code>.</p>
-<table><thead><tr><th>set</th><th>healthy</th><th>outcome</th><th>mode</th><th>classification</th><th>survived</th>
-<th>RMS median [m]</th><th>largest tilt [deg]</th><th>failure</th><th>refly</th></tr></thead>
-<tbody>
-{chr(10).join(rows_html)}
-</tbody></table>
+{tables}
 <script>{script}</script>
 </body></html>
 """
@@ -529,13 +649,14 @@ def write_sweep_report(sweep_dir: str | Path, out: str | Path | None = None, *, 
         raise ConfigError(f"invalid sweep-report argument DIR = '{d}': the folder does not exist (give the --out "
                           "folder of `octoftc sweep`)",
                           field="DIR", value=str(d))
-    df = load_results(d)
-    man = ResultStore(d if d.name != "results.parquet" else d.parent).read_manifest()
+    from ..analysis.io import atomic_write, check_out_file
+
     out = Path(out) if out is not None else d / "report.html"
     if out.suffix.lower() not in (".html", ".htm"):
         raise ConfigError(f"invalid sweep-report option --out = '{out}': the file must end in .html",
                           field="--out", value=str(out))
-    text = build_report_html(df, man, cdn=cdn, title=f"octoftc campaign report: {d.name}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text, encoding="utf-8")
-    return out
+    df = load_results(d)
+    man = ResultStore(d if d.name != "results.parquet" else d.parent).read_manifest()
+    check_out_file(out)  # before the work: an unwritable --out is exit 4 naming it
+    text = build_report_html(df, man, cdn=cdn, title=f"octoftc campaign report: {d.name}", folder=str(d))
+    return atomic_write(out, lambda p: p.write_text(text, encoding="utf-8"))

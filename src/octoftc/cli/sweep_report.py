@@ -7,8 +7,8 @@ from typing import Optional
 
 import typer
 
-from ..errors import ConfigError
-from . import app, fail_invalid
+from ..errors import ConfigError, OutputError
+from . import app, fail_invalid, fail_output
 
 
 @app.command("sweep-report")
@@ -30,4 +30,6 @@ def sweep_report(
         path = write_sweep_report(directory, out, cdn=cdn)
     except ConfigError as exc:
         fail_invalid(exc)
+    except OutputError as exc:
+        fail_output(exc)
     typer.echo(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB{', plotly.js from the CDN' if cdn else ''})")
