@@ -281,3 +281,54 @@ def test_part_write_error_is_an_output_error_and_leaves_no_temporary(tmp_path, m
         s.write_part([row])
     assert "results.parquet" in str(e.value)
     assert list((tmp_path / "S" / "results.parquet").iterdir()) == []
+
+
+# -- issue 25 -----------------------------------------------------------------------------
+@pytest.mark.parametrize("command", ["sweep", "compare"])
+def test_sweep_or_compare_into_a_run_folder_is_refused(tmp_path, capsys, command):
+    """Item 24: compare and sweep --out into an existing run folder exited 0 and mixed their
+    files with the run's."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")
+    args = [command, "--out", str(out), "--healthy", "11111111", "--duration", "0.05", "--quiet"]
+    rc, err = _run(args, capsys)
+    assert rc == 2 and "holds no sweep" in err and "metrics.json" in err
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]
+
+
+def test_relaxed_start_with_a_detector_is_refused_before_anything_is_written(tmp_path, capsys):
+    """Item 26: --start relaxed-hover --fdi kalman failed after the sweep had started and left a
+    folder that blocked both a new sweep and --resume."""
+    out = tmp_path / "S"
+    for extra in (["--fdi", "kalman"], ["--fdi", "oracle,smo"], ["--fdi-delay", "0.1"]):
+        rc, err = _run(["sweep", "--out", str(out), "--healthy", "case4", "--start", "relaxed-hover",
+                        "--duration", "0.05", "--quiet", *extra], capsys)
+        assert rc == 2 and "relaxed hover" in err and ("--fdi" in err or "delay" in err), err
+        assert not out.exists()
+
+
+def test_a_corrupt_part_is_named_and_resume_flies_its_runs_again(tmp_path, capsys):
+    """Item 19: a corrupt Parquet part was a traceback in sweep-report and sweep --resume."""
+    b = tmp_path / "b.toml"
+    _scenario(b)
+    out, ref = tmp_path / "S", tmp_path / "R"
+    args = ["--scenario", str(b), "--healthy", "11111111,11110000,10001000", "--chunk-size", "1", "--workers", "1",
+            "--quiet"]
+    assert _run(["sweep", "--out", str(ref), *args], capsys)[0] == 0
+    store = ResultStore(out)
+    spec = build_spec(scenario=str(b), healthy="11111111,11110000,10001000")
+    store.prepare(spec, resume=False)
+    from octoftc.campaign.runner import run_chunk
+
+    for i in range(3):
+        store.write_part(run_chunk(spec.to_json(), [i]))
+    part = store.parts()[1]
+    part.write_bytes(part.read_bytes()[:50])  # truncated
+    for cmd in (["sweep-report", str(out), "--out", str(tmp_path / "r.html")], ["sweep-plot", str(out)]):
+        rc, err = _run(cmd, capsys)
+        assert rc == 2 and part.name in err and "unreadable" in err
+    with pytest.warns(UserWarning, match="unreadable"):
+        rc, err = _run(["sweep", "--out", str(out), "--resume", "--quiet"], capsys)
+    assert rc == 0
+    assert bitwise_differences(load_results(out), load_results(ref)) == []

@@ -100,8 +100,9 @@ def test_relaxed_start_needs_faults_from_t0_and_a_relaxed_hover():
 @pytest.mark.parametrize("change, field, words", [
     ({"modes.select": "rank"}, "modes.select", "modes.select = 'trim'"),
     ({"controller": {"kind": "auto"}, "modes.select": "rank"}, "modes.select", "holds yaw at t = 0"),
-    ({"fdi.delay_s": 0.01}, "initial.state", "delay_s = 0"),
-    ({"fdi.reported_effectiveness": [1.0, 1, 1, 0.5, 0, 0, 0, 0]}, "initial.state", "reported_effectiveness"),
+    ({"fdi.delay_s": 0.01}, "fdi.delay_s", "fdi.delay_s must be 0"),  # the cause, not fdi.kind (issue 25 item 31)
+    ({"fdi.reported_effectiveness": [1.0, 1, 1, 0.5, 0, 0, 0, 0]}, "fdi.reported_effectiveness",
+     "reported_effectiveness must be absent"),
     ({"geometry": "printed"}, "initial.state", "geometry = 'ring'"),
 ])
 def test_relaxed_start_refuses_what_would_not_fly_its_hover(change, field, words):

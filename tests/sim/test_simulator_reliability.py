@@ -85,3 +85,17 @@ def test_simulate_refuses_chunk_steps_that_never_end(chunk):
     with pytest.raises(ConfigError) as e:
         simulate(short(), chunk_steps=chunk)
     assert e.value.field == "chunk_steps"
+
+
+def test_relaxed_start_with_trim_already_set_does_not_say_to_set_it():
+    """Item 32: with modes.select = 'trim' set, the error said to set modes.select = 'trim'."""
+    from octoftc.errors import DesignError
+    from octoftc.sim.engine import prepare
+
+    sc = builtin_scenario("case4-spin-trim").with_(**{"faults.effectiveness": [1.0] * 8,
+                                                      "initial.state": "relaxed-hover"})
+    assert sc.modes.select == "trim"
+    with pytest.raises(DesignError) as e:
+        prepare(sc)
+    assert e.value.field == "initial.state" and "set modes.select" not in str(e.value)
+    assert "needs modes.select = 'trim'" not in str(e.value) and "start level" in str(e.value)

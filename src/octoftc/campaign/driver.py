@@ -78,6 +78,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, scheduler: str | None = None,
     """
     out = Path(out)
     store = ResultStore(out)
+    if not resume:
+        store.check_not_foreign()  # before the lock file: a run folder is left as it was
     store.lock()  # a second sweep into `out` fails here (exit 2), naming this process
     try:
         return _run_locked(spec, out, store, resume, progress, chunk_size, executor, scheduler, workers)

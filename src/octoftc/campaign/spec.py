@@ -503,6 +503,19 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
                 opt = "--controllers" if c is not None else "--wind"
                 raise _bad(opt, c if c is not None else wd, f"its scenario does not validate on "
                            f"'{scenario}': {exc}") from None
+    if start != "level":  # a start in flight needs the report from t = 0: refuse now, not once flying (issue 25)
+        for c in spec.controllers or [None]:
+            for wd in spec.winds or [None]:
+                for f in spec.fdis or [None]:
+                    fdi = spec.base_for(c, wd, f).fdi
+                    why = (f"fdi.kind = {fdi.kind!r} (must be 'oracle')" if fdi.kind != "oracle" else
+                           f"fdi.delay_s = {fdi.delay_s:g} (must be 0; --fdi-delay)" if fdi.delay_s > 0 else
+                           "fdi.reported_effectiveness is set (must be absent)"
+                           if getattr(fdi, "reported_effectiveness", None) is not None else None)
+                    if why is not None:
+                        raise _bad("--fdi" if f is not None else "--start", f if f is not None else start,
+                                   f"a start in the relaxed hover (--start {start}) needs the report to be the "
+                                   f"flown set from t = 0, but {why}")
     return spec
 
 

@@ -96,6 +96,22 @@ class ResultStore:
             raise ConfigError(f"invalid sweep option --out = '{self.out}': cannot be written: "
                               f"{exc.strerror or exc}", field="--out", value=str(self.out)) from None
 
+    def check_not_foreign(self) -> None:
+        """ConfigError if ``out`` holds files but no sweep (a run folder, ...): a new sweep
+        would mix its files with them (``run`` refuses a non-empty folder the same way).
+        Hidden temporaries and a stale lock do not count."""
+        try:
+            if not self.out.is_dir():
+                return
+            names = sorted(p.name for p in self.out.iterdir() if not p.name.startswith(".") and p.name != LOCK)
+        except OSError:
+            return  # check_folder names the problem
+        if names and MANIFEST not in names and DATASET not in names:
+            shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+            raise ConfigError(f"invalid sweep option --out = '{self.out}': the folder is not empty ({shown}) and "
+                              f"holds no sweep (no {MANIFEST}); choose a new or empty folder", field="--out",
+                              value=str(self.out))
+
     # -- lock --------------------------------------------------------------------------
     def lock(self) -> None:
         """Take the folder's lock (``sweep.lock``) for this process, or ConfigError naming the
@@ -171,10 +187,40 @@ class ResultStore:
             for p in self.dir.glob(".tmp-*"):
                 p.unlink(missing_ok=True)
 
+    def unreadable_parts(self) -> list[Path]:
+        """The part files that cannot be read (truncated, corrupt, another schema)."""
+        bad = []
+        for p in self.parts():
+            try:
+                _read_part(p)
+            except ConfigError:
+                bad.append(p)
+        return bad
+
+    def set_aside_unreadable(self) -> list[Path]:
+        """Move every unreadable part out of the dataset (to ``DIR/.<name>.unreadable``, kept
+        for inspection): its runs count as missing and are flown again. Returns the new paths."""
+        moved = []
+        for p in self.unreadable_parts():
+            dest = self.out / f".{p.name}.unreadable-{uuid.uuid4().hex[:8]}"
+            try:
+                os.replace(p, dest)
+            except OSError as exc:
+                raise OutputError(f"cannot move the unreadable results part '{p}' aside: {exc.strerror or exc}",
+                                  path=p) from None
+            warnings.warn(f"the results part '{p}' is unreadable: moved to '{dest}'; its runs are flown again",
+                          stacklevel=2)
+            moved.append(dest)
+        return moved
+
     def done_indices(self) -> set[int]:
+        """The run indices stored in the readable parts (an unreadable part holds none)."""
         done: set[int] = set()
         for p in self.parts():
-            done.update(pq.read_table(p, columns=["run_index"]).column(0).to_pylist())
+            try:
+                done.update(_read_part(p, ["run_index"]).column(0).to_pylist())
+            except ConfigError:
+                continue
         return done
 
     def write_part(self, rows: list[dict]) -> Path:
@@ -198,7 +244,7 @@ class ResultStore:
         parts = self.parts()
         if not parts:
             return SCHEMA.empty_table()
-        return pa.concat_tables([pq.read_table(p, schema=SCHEMA) for p in parts])
+        return pa.concat_tables([_read_part(p) for p in parts])
 
     def compact(self) -> None:
         """Merge all parts into one file sorted by run index, atomically: the merged file is
@@ -249,6 +295,7 @@ class ResultStore:
             raise ConfigError(f"invalid sweep option --resume: the sweep differs from the one in '{self.out}' "
                               f"({describe_spec_change(man.get('spec', {}), json.loads(spec.to_json()))})",
                               field="--resume", value=str(self.out))
+        self.set_aside_unreadable()  # a corrupt part is missing: its runs are flown again
         if man.get("source_digest") not in (None, _sources()):
             warnings.warn(f"octoftc's sources changed since the sweep in '{self.out}' started: the runs flown now "
                           "may differ from those already stored", stacklevel=2)
@@ -287,6 +334,19 @@ def _sources() -> str:
     from .._numba import _source_digest
 
     return _source_digest()
+
+
+def _read_part(p: Path, columns: list[str] | None = None) -> pa.Table:
+    """One part file as a table of :data:`SCHEMA`; ConfigError naming the part if it cannot
+    be read (truncated or corrupt Parquet, another schema, an I/O error)."""
+    try:
+        if columns is not None:
+            return pq.read_table(p, columns=columns)
+        return pq.read_table(p, schema=SCHEMA)
+    except (pa.ArrowException, OSError, ValueError, KeyError) as exc:
+        raise ConfigError(f"the results part '{p}' is unreadable ({type(exc).__name__}: {str(exc)[:200]}); "
+                          "`octoftc sweep --resume` sets it aside and flies its runs again", field="DIR",
+                          value=str(p)) from None
 
 
 def _dedupe(df):

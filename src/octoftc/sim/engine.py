@@ -133,10 +133,14 @@ def _check_relaxed_start(sc: Scenario, vehicle: Vehicle, F: L.FaultParams, state
     w = np.asarray(F.w_final, dtype=float)
     fdi = sc.fdi
     rep = getattr(fdi, "reported_effectiveness", None)
-    if fdi.kind != "oracle" or getattr(fdi, "delay_s", 0.0) > 0 or (rep is not None and not np.array_equal(rep, w)):
-        raise ConfigError(f"field 'initial.state' = {state!r}: a start in the relaxed hover needs the report to be "
-                          "the flown set from t = 0 (fdi.kind = 'oracle', delay_s = 0, no reported_effectiveness "
-                          f"other than the faults); got fdi.kind = {fdi.kind!r}", field="initial.state", value=state)
+    cause = (("fdi.kind", fdi.kind, "'oracle'") if fdi.kind != "oracle" else
+             ("fdi.delay_s", fdi.delay_s, "0") if getattr(fdi, "delay_s", 0.0) > 0 else
+             ("fdi.reported_effectiveness", rep, "absent or the faults' effectiveness")
+             if rep is not None and not np.array_equal(rep, w) else None)
+    if cause is not None:  # name the field that is the cause (issue 25 item 31)
+        raise ConfigError(f"field '{cause[0]}' = {cause[1]!r}: initial.state = {state!r} (a start in the relaxed "
+                          f"hover) needs the report to be the flown set from t = 0, so {cause[0]} must be {cause[2]}",
+                          field=cause[0], value=cause[1])
     if designed and sc.geometry != "ring":
         raise ConfigError(f"field 'initial.state' = {state!r}: controller kind {sc.controller.kind!r} designs on the "
                           f"ring geometry; a start in its hover needs geometry = 'ring', not {sc.geometry!r}",
@@ -145,6 +149,10 @@ def _check_relaxed_start(sc: Scenario, vehicle: Vehicle, F: L.FaultParams, state
     _, m = _mode_hint(sc, vehicle, B, F)  # the report is w (checked above): the mode it starts in
     if m < 0:  # modes.select = "rank"
         m = control_mode(B, w)
+    if m == MODE_FULL and sc.modes.select == "trim":  # issue 25 item 32: do not say to set what is set
+        raise DesignError(f"field 'initial.state' = {state!r}: with modes.select = 'trim' this set holds yaw in a "
+                          "level hover, so its mode at t = 0 is full while a relaxed hover spins; start level "
+                          "(initial.state = 'level' or 'auto')", field="initial.state", value=state)
     if m == MODE_FULL:
         raise DesignError(f"field 'modes.select' = {sc.modes.select!r}: this set is full rank, so the report's mode "
                           "holds yaw at t = 0, but its relaxed hover spins; a relaxed-hover start needs "
