@@ -261,3 +261,44 @@ def test_temporary_folder_of_a_killed_writer_is_removed(tmp_path, capsys):
     (dead / "timeseries.nc").write_bytes(b"half")
     assert _run(["run", "case1", "--out", str(out)] + SHORT, capsys)[0] == 0
     assert not dead.exists() and _siblings(out) == []
+
+
+# -- issue 25 -----------------------------------------------------------------------------
+@pytest.mark.parametrize("body, field", [
+    ('[faults]\neffectiveness = [1.0, 1, 1, 1, 1, 1, 1, 0]\nonset_s = 5.0\n', "faults.onset_s"),
+    ('[[faults.events]]\nrotor = 2\nonset_s = 0.01\n[[faults.events]]\nrotor = 3\nonset_s = 0.05\n',
+     "faults.events[1].onset_s"),
+])
+def test_fault_onsets_after_the_end_exit_2(tmp_path, capsys, body, field):
+    """Item 15: run accepted onsets after the end and flew fault-free, where sweep refuses them."""
+    f = tmp_path / "s.toml"
+    f.write_text('name = "s"\nduration_s = 0.05\n' + body)
+    out = tmp_path / "o"
+    rc, err = _run(["run", str(f), "--out", str(out), "--no-plots"], capsys)
+    assert rc == 2 and field in err and "fault-free" in err and not out.exists()
+
+
+@pytest.mark.parametrize("body, words", [('log_every = 0\n', "log_every = 0"),
+                                         ('log_every = 100\n', "1 row(s)")])
+def test_run_animate_without_a_usable_log_exits_2_before_flying(tmp_path, capsys, body, words):
+    """Item 27: --animate on a one-row log exited 2 after the run folder was written; with
+    log_every = 0 it wrote no animation, without a word."""
+    f = tmp_path / "s.toml"
+    f.write_text('name = "s"\nduration_s = 0.05\n' + body)
+    out = tmp_path / "o"
+    rc, err = _run(["run", str(f), "--out", str(out), "--no-plots", "--animate"], capsys)
+    assert rc == 2 and "--animate" in err and words in err and not out.exists()
+
+
+def test_write_run_of_a_partial_result_draws_its_figures(tmp_path):
+    """Item 22: write_run of a partial Simulator.result() crashed in plots.py (failure is None)."""
+    from octoftc.analysis.io import write_run
+    from octoftc.scenarios.builtin import builtin_scenario
+    from octoftc.sim.engine import Simulator
+
+    s = Simulator(builtin_scenario("case1").with_(duration_s=0.5))
+    s.advance(100)
+    res = s.result()
+    assert res.partial and res.failure is None
+    m = write_run(res, tmp_path / "p", plots=True)
+    assert m["partial"] and (tmp_path / "p" / "figures" / "position.png").is_file()

@@ -459,9 +459,6 @@ def load_run(run_dir: str | Path) -> RunData:
     is rebuilt from the scenario: all ones until ``faults.onset_s + fdi.delay_s``, then
     ``fdi.reported_effectiveness`` (or the true effectiveness).
     """
-    import xarray as xr
-
-    from ..plant.dynamics import STATE_NAMES
     from ..plant.vehicle import load_vehicle
     from ..scenarios.schema import load_scenario
 
@@ -476,7 +473,23 @@ def load_run(run_dir: str | Path) -> RunData:
     sc = load_scenario(d / "scenario.toml")
     veh = load_vehicle(sc.vehicle)
     n = veh.n_rotors
-    metrics = json.loads((d / "metrics.json").read_text()) if (d / "metrics.json").is_file() else {}
+    try:
+        metrics = json.loads((d / "metrics.json").read_text()) if (d / "metrics.json").is_file() else {}
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ConfigError(f"RUN_DIR '{d}': metrics.json is unreadable ({exc})", field="RUN_DIR", value=str(d)) from None
+    try:
+        return _load_series(d, sc, veh, n, metrics)
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+        raise ConfigError(f"RUN_DIR '{d}': timeseries.nc is unreadable or incomplete ({type(exc).__name__}: "
+                          f"{str(exc)[:200]}); fly the run again (octoftc run {d}/scenario.toml)", field="RUN_DIR",
+                          value=str(d)) from None
+
+
+def _load_series(d: Path, sc, veh, n: int, metrics: dict) -> RunData:
+    import xarray as xr
+
+    from ..plant.dynamics import STATE_NAMES
+
     with xr.open_dataset(d / "timeseries.nc", engine="h5netcdf") as ds:
         t = ds["time"].to_numpy().astype(float)
         x = np.stack([ds[s].to_numpy() for s in STATE_NAMES], axis=1).astype(float)
@@ -490,7 +503,9 @@ def load_run(run_dir: str | Path) -> RunData:
         true_names = [f"w_true{i + 1}" for i in range(n)]  # the loop logs the truth (events, ramps)
         w_true_log = np.stack([ds[c].to_numpy() for c in true_names], axis=1).astype(float) \
             if all(c in ds for c in true_names) else None
-    ok = np.isfinite(t)
+    # rows that can be drawn: a run that ended non-finite logs NaN states at its end (they
+    # would make the axis limits NaN); its last finite row is the failure frame
+    ok = np.isfinite(t) & np.isfinite(x).all(axis=1) & np.isfinite(desired).all(axis=1)
     t, x, speed, desired, mode = t[ok], x[ok], speed[ok], desired[ok], mode[ok]
     w_after = np.asarray(sc.faults.effectiveness, float)
     if w_true_log is not None:
@@ -596,10 +611,14 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
         except ImportError:
             raise ConfigError("--out *.gif needs Pillow: pip install 'octoftc[anim]'", field="--out",
                               value=str(out)) from None
+    from .io import atomic_write, check_out_file
+
     run = load_run(run_dir)
     t = run.t
-    if len(t) == 0:
-        raise ConfigError(f"RUN_DIR '{run_dir}': the time series is empty", field="RUN_DIR", value=str(run_dir))
+    if len(t) < 2:
+        raise ConfigError(f"RUN_DIR '{run_dir}': the time series has {len(t)} drawable sample(s)"
+                          f"{f' (t = {t[0]:g} s)' if len(t) else ''}; an animation needs at least two (fly longer, "
+                          "or with a smaller log_every)", field="RUN_DIR", value=str(run_dir))
     t0, t1 = float(t[0]), float(t[-1])
     a = t0 if t_from is None else float(t_from)
     b = t1 if t_to is None else float(t_to)
@@ -608,6 +627,9 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
     _check("--to", t_to, math.isfinite(b) and a < b <= t1 + 1e-9,
            f"must be a time in ({a:g}, {t1:g}] s (after --from, within the logged span)")
     idx = frame_indices(t, fps, speed, a, b)
+    i_end = int(np.searchsorted(t, b + 1e-9, side="right") - 1)
+    if idx[-1] != i_end:  # the last sample of the window is always the last frame (the failure frame)
+        idx = np.append(idx, i_end)
     if suffix == ".gif" and len(idx) > GIF_MAX_FRAMES:
         raise ConfigError(f"invalid animate option --out = '{out}': a GIF of {len(idx)} frames is too large (at most "
                           f"{GIF_MAX_FRAMES}); write an .mp4, or shorten it with --from/--to, --fps or --speed",
@@ -635,12 +657,28 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
                          desired_full=run.desired[::stride], title=title)
     extra = "FDI from\n" + run.fdi_source
     fail = run.metrics.get("failure") if run.metrics else None
-    out.parent.mkdir(parents=True, exist_ok=True)
+    check_out_file(out)  # before rendering: an unwritable --out is exit 4 naming it
     total = len(idx)
+
+    def render_into(tmp: Path) -> None:
+        _render(tmp, suffix, ren, run, idx, i0, trail_s, stride, extra, fail, fps, progress, total)
+
+    try:
+        return atomic_write(out, render_into)
+    finally:
+        ren.close()
+
+
+def _render(out: Path, suffix: str, ren, run, idx, i0, trail_s, stride, extra, fail, fps, progress, total) -> None:
+    """Every frame into the file ``out`` (a temporary file that animate_run renames)."""
+    t = run.t
+    last = len(t) - 1
     writer = None
     gif_frames = []
     palette = None
     if suffix == ".mp4":
+        import imageio_ffmpeg
+
         writer = imageio_ffmpeg.write_frames(str(out), ren.size, fps=float(fps), codec="libx264", quality=7,
                                              pix_fmt_out="yuv420p", macro_block_size=1,
                                              ffmpeg_log_level="error")
@@ -654,13 +692,15 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
             desired = run.desired[i0:i + 1:stride]
             desired = np.vstack([desired, run.desired[i]])
             txt = extra
-            if fail and t[i] >= t1 - 1e-6:
+            if fail and i == last:
                 txt += f"\nSTOPPED: {fail.get('reason', '')}"
             frame = ren.render(run.x[i], run.speed[i], run.w_true[i], path=path, desired=desired, t=float(t[i]),
                                mode=run.mode[i], fdi=run.w_fdi[i], text=txt)
             if writer is not None:
                 writer.send(frame.tobytes())
             else:
+                from PIL import Image
+
                 im = Image.fromarray(frame)
                 if palette is None:
                     palette = _gif_palette(im, ren._cmap)
@@ -670,11 +710,9 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
     finally:
         if writer is not None:
             writer.close()
-        ren.close()
     if gif_frames:
         # GIF delays are whole centiseconds: alternate them so that the average rate is fps
         edges = np.round(np.arange(len(gif_frames) + 1) * (100.0 / fps)) * 10
         durations = [int(max(d, 10)) for d in np.diff(edges)]
-        gif_frames[0].save(out, save_all=True, append_images=gif_frames[1:], duration=durations, loop=0,
-                           optimize=True, disposal=1)
-    return out
+        gif_frames[0].save(out, format="GIF", save_all=True, append_images=gif_frames[1:], duration=durations,
+                           loop=0, optimize=True, disposal=1)

@@ -35,7 +35,7 @@ def run_figures(res, fig_dir: Path) -> list[Path]:
     k = _thin(res)
     c = lambda name: res.channel(name)[::k]  # noqa: E731
     t = c("t")
-    title = f"{res.scenario.name}" + ("" if res.completed else f" (stopped: {res.failure['reason']} at {res.failure['time_s']:.2f} s)")
+    title = res.scenario.name + _ending(res)
     paths = []
 
     fig = plt.figure(figsize=(12, 7))
@@ -125,3 +125,13 @@ def run_figures(res, fig_dir: Path) -> list[Path]:
         ax.set_xlabel("t [s]")
     paths.append(_save(fig, f"{title}: wind and gusts in body axes", fig_dir / "wind.png"))
     return paths
+
+
+def _ending(res) -> str:
+    """How the run ended, for the figure titles: '' (completed), stopped by a failure (its
+    reason and time), or partial (a Simulator.result() before the end, an interrupted run)."""
+    if res.completed:
+        return ""
+    if res.failure:
+        return f" (stopped: {res.failure['reason']} at {res.failure['time_s']:.2f} s)"
+    return f" (partial: {res.steps * res.scenario.dt_s:.2f} s of {res.scenario.duration_s:g} s flown)"

@@ -7,8 +7,8 @@ from typing import Optional
 
 import typer
 
-from ..errors import ConfigError
-from . import app, fail_invalid
+from ..errors import ConfigError, OutputError
+from . import EXIT_INTERRUPTED, app, fail_invalid, fail_output
 
 
 @app.command()
@@ -29,7 +29,9 @@ def animate(
     Draws the arms, the rotor discs shaded by speed, the failed rotors stopped and marked, the
     thrust arrows, the desired and the flown path, and the time, mode and FDI report.
     Renders headless (matplotlib Agg); needs the `anim` extra (imageio-ffmpeg, Pillow).
-    Exit code 2 on a bad option (the message names it)."""
+    Exit codes: 0 written; 2 a bad option or run folder (the message names it; nothing
+    written); 4 --out cannot be written (named); 130 interrupted (nothing written: the video is
+    rendered into a temporary file beside --out and renamed onto it when complete)."""
     import time
 
     from ..analysis.animate import animate_run
@@ -57,14 +59,25 @@ def animate(
             dt = time.perf_counter() - t_start[0]
             prog.update(task, completed=done, rate=f"{done / dt:.1f} frames/s" if dt > 0 else "")
 
+    import signal
+
+    def _raise_interrupt(signum, frame):  # SIGTERM -> the same clean stop as Ctrl-C
+        raise KeyboardInterrupt
+
     t0 = time.perf_counter()
+    old = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         path = animate_run(run_dir, out, fps=fps, speed=speed, t_from=t_from, t_to=t_to, follow=follow,
                            progress=cb)
-    except ConfigError as exc:
+    except (ConfigError, OutputError, KeyboardInterrupt) as exc:
         if prog is not None:
             prog.stop()
-        fail_invalid(exc)
+        if isinstance(exc, KeyboardInterrupt):  # the temporary file is removed; a previous --out stays whole
+            typer.echo(f"interrupted: {out} was not written (a previous file there is unchanged)", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED)
+        (fail_output if isinstance(exc, OutputError) else fail_invalid)(exc)
+    finally:
+        signal.signal(signal.SIGTERM, old)
     if prog is not None:
         prog.stop()
     size = path.stat().st_size

@@ -35,6 +35,44 @@ def check_design(sc) -> None:
 check_budget = check_design
 
 
+def check_fault_onsets(sc) -> None:
+    """Every fault must start before the end of the run, as sweep and compare require
+    (``--onset`` in [0, duration)): a run that would fly fault-free is refused, naming the
+    field (issue 25 item 15)."""
+    f = sc.faults
+    bad = []
+    if f.effectiveness is not None and any(w < 1.0 for w in f.effectiveness) and f.onset_s >= sc.duration_s:
+        bad.append(("faults.onset_s", f.onset_s))
+    bad += [(f"faults.events[{i}].onset_s", ev.onset_s) for i, ev in enumerate(f.events)
+            if ev.effectiveness < 1.0 and ev.onset_s >= sc.duration_s]
+    if bad:
+        field, v = bad[0]
+        raise ConfigError(f"field '{field}' = {v:g}: the fault starts at or after the end of the run (duration_s = "
+                          f"{sc.duration_s:g} s), so the run would fly fault-free; give an onset in [0, "
+                          f"{sc.duration_s:g}) s or a longer duration", field=field, value=v)
+
+
+def check_animation(sc) -> None:
+    """``run --animate`` needs a time series of at least two rows and the video writer:
+    decided before flying (issue 25 item 27), not after the run folder is written."""
+    from ..sim.budget import log_rows, n_steps_of
+
+    if sc.log_every == 0:
+        raise ConfigError("option --animate: the scenario has log_every = 0 (metrics only), so there is no time "
+                          "series to animate; set log_every >= 1 or drop --animate", field="--animate",
+                          value=sc.log_every)
+    rows = log_rows(n_steps_of(sc), int(sc.log_every))
+    if rows < 2:
+        raise ConfigError(f"option --animate: the log would have {rows} row(s) (duration_s = {sc.duration_s:g} s, "
+                          f"log_every = {sc.log_every}); an animation needs at least two", field="--animate",
+                          value=rows)
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise ConfigError("option --animate needs imageio-ffmpeg: pip install 'octoftc[anim]'",
+                          field="--animate") from None
+
+
 #: Steps per advance when flying from the CLI: short enough that a signal is seen within
 #: well under a second (10 000 steps take 5-20 ms), long enough to cost nothing.
 CHUNK_STEPS = 10_000
@@ -102,6 +140,9 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
             changes["noise.enabled"] = False
         if changes:
             sc = sc.with_(**changes)
+        check_fault_onsets(sc)
+        if animate:
+            check_animation(sc)
         check_budget(sc)
         check_design(sc)
         out = Path(out) if out is not None else Path("out") / sc.name
@@ -146,9 +187,19 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
 
         from ..analysis.animate import animate_run
 
-        with Progress() as prog:
-            task = prog.add_task("animating", total=None)
-            path = animate_run(out, out / "flight.mp4", progress=lambda d, n: prog.update(task, completed=d, total=n))
+        from ..errors import OutputError
+        from . import fail_output
+
+        try:
+            with Progress() as prog:
+                task = prog.add_task("animating", total=None)
+                path = animate_run(out, out / "flight.mp4",
+                                   progress=lambda d, n: prog.update(task, completed=d, total=n))
+        except OutputError as exc:
+            fail_output(exc)
+        except KeyboardInterrupt:
+            typer.echo(f"  interrupted: {out}/flight.mp4 not written (the run folder is complete)", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED)
         typer.echo(f"  wrote {path}")
     if not res.completed:
         raise typer.Exit(EXIT_DIVERGED)
