@@ -68,14 +68,19 @@ def all_masks(size: int | None = None, n: int = N_ROTORS) -> list[str]:
     return out
 
 
-def parse_healthy(text: str, n: int = N_ROTORS) -> list[tuple[str, tuple[float, ...]]]:
+def parse_healthy(text: str, n: int = N_ROTORS, command: str = "sweep") -> list[tuple[str, tuple[float, ...]]]:
     """``--healthy`` -> [(label, base effectiveness vector)].
 
     Items (comma separated, combinable): ``all`` (the 2^n - 1 non-empty sets), ``size:K``
     (all sets of K healthy rotors), ``cases`` (Table 4 cases 1-5), ``caseN`` (one case), or a
-    mask of n characters 0/1 (character i = rotor i+1).
+    mask of n characters 0/1 (character i = rotor i+1). The Table 4 cases are sets of the
+    8-rotor storm8: with another rotor count they are refused. ``command`` names the command
+    in the messages (``invalid trim option --healthy ...``).
     """
     from ..scenarios.builtin import TABLE4
+
+    def _bad(option, value, why):
+        return ConfigError(f"invalid {command} option {option} = {value!r}: {why}", field=option, value=value)
 
     opt = "--healthy"
     if not isinstance(text, str) or not text.strip():
@@ -90,6 +95,9 @@ def parse_healthy(text: str, n: int = N_ROTORS) -> list[tuple[str, tuple[float, 
             if not num.isdigit() or not 1 <= int(num) <= n:
                 raise _bad(opt, raw.strip(), f"size must be an integer from 1 to {n} (number of healthy rotors)")
             items += [(m, _mask_vector(m)) for m in all_masks(int(num), n)]
+        elif (tok in CASE_ALIASES or tok in TABLE4) and n != N_ROTORS:
+            raise _bad(opt, raw.strip(), f"the Table 4 cases are sets of the {N_ROTORS}-rotor storm8, but the "
+                       f"vehicle has {n} rotors; give masks of {n} characters 0/1, size:K or all")
         elif tok in CASE_ALIASES:
             items += [(c, tuple(float(v) for v in TABLE4[c][1])) for c in TABLE4]
         elif tok in TABLE4:

@@ -8,12 +8,23 @@ from __future__ import annotations
 import collections
 import json
 import math
+import time
 from typing import Optional
 
 import typer
 
-from ..errors import ConfigError
+from ..errors import ConfigError, ShapeError
 from . import app, fail_invalid
+
+
+#: The smallest effectiveness level ``trim`` analyses: below it a rotor is as good as failed
+#: (its hover speed is over 30 times the healthy one) and the trim problems lose their
+#: numerical meaning (overflow warnings, a class "none" where a hover exists).
+LEVEL_MIN = 1e-3
+
+#: The most hover analyses (sets x levels) of one ``trim`` call: 255 sets x 16 levels of the
+#: storm8; ``--healthy all`` of a 16-rotor vehicle (65 535 sets) would run for hours.
+ANALYSES_MAX = 4096
 
 
 def _effectiveness_levels(text: str | None) -> list[float]:
@@ -24,10 +35,16 @@ def _effectiveness_levels(text: str | None) -> list[float]:
         try:
             v = float(raw)
         except ValueError:
-            raise ConfigError(f"--effectiveness {raw.strip()!r} is not a number; give levels in (0, 1], comma "
-                              "separated", field="--effectiveness", value=raw.strip()) from None
-        if not (0.0 < v <= 1.0):
-            raise ConfigError(f"--effectiveness {v!r} is outside (0, 1]", field="--effectiveness", value=v)
+            raise ConfigError(f"invalid trim option --effectiveness = {raw.strip()!r}: not a number; give levels in "
+                              f"[{LEVEL_MIN:g}, 1], comma separated", field="--effectiveness",
+                              value=raw.strip()) from None
+        if not (LEVEL_MIN <= v <= 1.0):
+            raise ConfigError(f"invalid trim option --effectiveness = {v!r}: outside [{LEVEL_MIN:g}, 1] (below "
+                              f"{LEVEL_MIN:g} a rotor is as good as failed: mark it 0 in the mask)",
+                              field="--effectiveness", value=v)
+        if v in out:
+            raise ConfigError(f"invalid trim option --effectiveness = {text!r}: {v:g} is given more than once",
+                              field="--effectiveness", value=text)
         out.append(v)
     return out
 
@@ -105,21 +122,34 @@ def trim(
     try:
         veh = load_vehicle(vehicle)
         if rotor_speed_max is not None:
-            if not (math.isfinite(rotor_speed_max) and rotor_speed_max > 0):
-                raise ConfigError(f"--rotor-speed-max {rotor_speed_max!r} must be a positive number of rpm",
-                                  field="--rotor-speed-max", value=rotor_speed_max)
+            from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM
+
+            if not (math.isfinite(rotor_speed_max) and 0 < rotor_speed_max <= ROTOR_SPEED_LIMIT_RPM):
+                raise ConfigError(f"invalid trim option --rotor-speed-max = {rotor_speed_max!r}: must be a positive "
+                                  f"number of rpm, at most {ROTOR_SPEED_LIMIT_RPM:g}", field="--rotor-speed-max",
+                                  value=rotor_speed_max)
             veh = veh.replace(rotor_speed_max_rpm=float(rotor_speed_max))
         levels = _effectiveness_levels(effectiveness)
-        sets = parse_healthy(healthy, veh.n_rotors)
+        sets = parse_healthy(healthy, veh.n_rotors, command="trim")
+        n_todo = len(sets) * len(levels)
+        if n_todo > ANALYSES_MAX:
+            raise ConfigError(f"invalid trim option --healthy = {healthy!r}: {len(sets)} set(s) x {len(levels)} "
+                              f"level(s) = {n_todo} hover analyses, more than {ANALYSES_MAX} (about "
+                              f"{n_todo * 0.02 * (veh.n_rotors / 8) ** 2 / 60:.0f} min or more); give size:K, masks "
+                              "or fewer levels", field="--healthy", value=healthy)
         results = []
-        many = len(sets) * len(levels) > 1
+        many = n_todo > 1
+        t_last = time.perf_counter()
         for label, base in sets:
             for lev in levels:
                 w = [lev * v for v in base]
                 a = analyse_hover(veh, w, geometry=geometry, relaxed="if-needed" if many else "always")
                 results.append((label if len(levels) == 1 else f"{label}@{lev:g}", a,
                                 spin_up_tilt(veh, w, geometry)))
-    except ConfigError as exc:
+                if time.perf_counter() - t_last > 2.0:  # progress on stderr for long calls
+                    t_last = time.perf_counter()
+                    typer.echo(f"  analysed {len(results)} of {n_todo} ...", err=True)
+    except (ConfigError, ShapeError) as exc:
         fail_invalid(exc)
         return
     lim = "none" if veh.rotor_speed_max_rpm is None else f"{veh.rotor_speed_max_rpm:g} rpm"
