@@ -145,9 +145,12 @@ def reproduce(out_dir: Path, progress=None, seeds: int = 5, plots: bool = True) 
     seed_table = {c: [simulate(builtin_scenario(c).with_(seed=s, log_every=0)).metrics for s in range(1, seeds + 1)]
                   for c in CASES}
     wall = time.perf_counter() - t0
-    (out_dir / "report.md").write_text(render_report(metrics, stats, seed_table, wall))
-    (out_dir / "summary.json").write_text(json.dumps({"metrics": metrics, "log_stats": stats, "seeds": seed_table},
-                                                     indent=2) + "\n")
+    from .io import atomic_write
+
+    text = render_report(metrics, stats, seed_table, wall)
+    atomic_write(out_dir / "report.md", lambda p: p.write_text(text))
+    summary = json.dumps({"metrics": metrics, "log_stats": stats, "seeds": seed_table}, indent=2) + "\n"
+    atomic_write(out_dir / "summary.json", lambda p: p.write_text(summary))
     return metrics
 
 

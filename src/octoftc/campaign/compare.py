@@ -328,7 +328,7 @@ def fig_survival_by_size(df, path: Path) -> Path:
     ax.set_title(f"Survival by set size ({reference_wind(df)} wind, {_onset_words(reference_onset(df))})")
     ax.legend(fontsize=8, ncol=min(4, n))
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -375,7 +375,7 @@ def fig_rms_by_set(df, path: Path, max_sets: int = 24) -> Path | None:
     ax.set_title(f"Position RMS error per set, spread over seeds ({reference_wind(df)} wind)")
     ax.legend(fontsize=8, ncol=min(5, n + 1))
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -398,7 +398,7 @@ def fig_wind_curve(df, path: Path) -> Path:
                                        else f"{len(sets)} sets"))
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -435,7 +435,7 @@ def fig_onset(df, path: Path) -> Path:
     axes[1].set_xticks(range(len(sets)), sets, rotation=45 if len(sets) > 6 else 0)
     axes[0].set_title(f"Faults from the start against in flight ({reference_wind(df)} wind)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -462,7 +462,7 @@ def fig_flies_matrix(df, path: Path) -> Path:
     ax.set_ylabel("sets this controller flies ...")
     ax.set_title("Sets one controller flies and another does not", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -654,3 +654,11 @@ def run_compare(spec, out: str | Path, *, command: str | None = None, **kw):
 
     rep = run_sweep(spec, out, **kw)
     return rep, write_report(out, command=command)
+
+
+def _atomic_savefig(fig, path, **kw) -> None:
+    """``fig.savefig`` into a temporary file renamed onto ``path`` (never a half-written figure;
+    an OSError is an OutputError naming the path)."""
+    from ..analysis.io import atomic_write
+
+    atomic_write(path, lambda p: fig.savefig(p, **kw))

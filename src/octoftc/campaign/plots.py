@@ -147,15 +147,18 @@ def _save_small(fig, path: Path, dpi: int) -> None:
     """Save as a palette PNG (few flat colours: a fraction of the RGBA size)."""
     import io
 
+    from ..analysis.io import atomic_write
+
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     try:
         from PIL import Image
 
         buf.seek(0)
-        Image.open(buf).convert("RGB").quantize(colors=96, dither=Image.Dither.NONE).save(path, optimize=True)
-    except Exception:  # pragma: no cover (Pillow missing or too old): keep the plain PNG
-        path.write_bytes(buf.getvalue())
+        im = Image.open(buf).convert("RGB").quantize(colors=96, dither=Image.Dither.NONE)
+        atomic_write(path, lambda p: im.save(p, format="PNG", optimize=True))
+    except ImportError:  # pragma: no cover (Pillow missing): keep the plain PNG
+        atomic_write(path, lambda p: p.write_bytes(buf.getvalue()))
 
 
 def error_by_set(df, path: str | Path) -> Path:
@@ -194,7 +197,7 @@ def error_by_set(df, path: str | Path) -> Path:
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    _atomic_savefig(fig, path, dpi=120)
     plt.close(fig)
     return path
 
@@ -232,7 +235,7 @@ def error_by_size(df, path: str | Path) -> Path:
     ax.set_title("Tracking error of the surviving runs", fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=120)
+    _atomic_savefig(fig, path, dpi=120)
     plt.close(fig)
     return path
 
@@ -250,3 +253,11 @@ def make_figures(df, out_dir: str | Path, vehicle: str = "storm8", suffix: str =
     if df["set"].nunique() <= 24:
         paths.append(error_by_set(df, out_dir / f"campaign_error_by_set{suffix}.png"))
     return paths
+
+
+def _atomic_savefig(fig, path, **kw) -> None:
+    """``fig.savefig`` into a temporary file renamed onto ``path`` (never a half-written figure;
+    an OSError is an OutputError naming the path)."""
+    from ..analysis.io import atomic_write
+
+    atomic_write(path, lambda p: fig.savefig(p, **kw))

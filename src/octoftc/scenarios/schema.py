@@ -288,7 +288,45 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
     from ..environment.dryden import dryden_preset
 
     dryden_preset(sc.wind.preset, altitude_m=sc.wind.altitude_m, airspeed_mps=sc.wind.airspeed_mps)  # validates
+    _check_telemetry(sc, source)
     return sc
+
+
+#: The lowest ESC telemetry rate the kalman detector works with (issue 25 item 10; its
+#: telemetry-ratio test holds each sample 1/rate_hz: at 150 Hz it raised 8 false alarms in a
+#: fault-free case1 flight, at 200 Hz none, also with up to 8 ms of delay) [Hz].
+KALMAN_TELEMETRY_RATE_MIN_HZ = 200.0
+
+#: The most telemetry samples in flight (delay_s x rate_hz): 10 000 s at 1 kHz, 640 MB for 8 rotors.
+TELEMETRY_DELAY_SAMPLES_MAX = 1e7
+
+
+def _check_telemetry(sc: "Scenario", source: str) -> None:
+    """``[telemetry]`` sizes bounded by the run, enabled or not (issue 25 item 9): at most one
+    sample per step (rate_hz <= 1/dt_s), at least one per run (rate_hz >= 1/duration_s; 1e-300
+    overflowed the sample period), and a delay within the run (delay_s <= duration_s; 1e7 s
+    asked for 596 GiB of delay buffer)."""
+    tm = sc.telemetry
+    hi, lo = 1.0 / sc.dt_s, 1.0 / sc.duration_s
+    bad = None
+    if tm.rate_hz > hi * (1 + 1e-9):
+        bad = ("telemetry.rate_hz", tm.rate_hz, f"at most one sample per step: rate_hz <= 1/dt_s = {hi:g} Hz")
+    elif tm.rate_hz < lo * (1 - 1e-9):
+        bad = ("telemetry.rate_hz", tm.rate_hz, f"at least one sample per run: rate_hz >= 1/duration_s = {lo:g} Hz")
+    elif tm.delay_s > sc.duration_s:
+        bad = ("telemetry.delay_s", tm.delay_s, f"the delay must lie within the run: delay_s <= duration_s = "
+               f"{sc.duration_s:g} s")
+    elif tm.delay_s * min(tm.rate_hz, hi) > TELEMETRY_DELAY_SAMPLES_MAX:
+        bad = ("telemetry.delay_s", tm.delay_s, f"at most {TELEMETRY_DELAY_SAMPLES_MAX:g} samples in flight "
+               f"(delay_s x rate_hz; the delay buffer holds them): delay_s <= {TELEMETRY_DELAY_SAMPLES_MAX / min(tm.rate_hz, hi):g} s")
+    elif tm.enabled and sc.fdi.kind == "kalman" and tm.rate_hz < KALMAN_TELEMETRY_RATE_MIN_HZ:
+        bad = ("telemetry.rate_hz", tm.rate_hz, f"fdi.kind = 'kalman' needs ESC telemetry of at least "
+               f"{KALMAN_TELEMETRY_RATE_MIN_HZ:g} Hz: its telemetry-ratio test compares held samples with the live "
+               "command, and samples further apart isolate healthy rotors in manoeuvres (measured in fault-free "
+               "65-s flights of case1: 100 Hz 9 false alarms and a divergence, 150 Hz 8, 200 Hz none); raise "
+               "rate_hz, or set telemetry.enabled = false (kalman works without telemetry)")
+    if bad is not None:
+        raise ConfigError(f"invalid {source}:\n  field '{bad[0]}' = {bad[1]!r}: {bad[2]}", field=bad[0], value=bad[1])
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -303,7 +303,7 @@ def _new_state(prep: Prepared, seed: int) -> L.LoopState:
         wind_b=np.zeros(6), Rt=np.zeros((3, 3)), rng_wind=rng_wind, rng_noise=rng_noise, rng_telem=rng_telem,
         meas=_measured_at_hover(prep), report=new_report(n), mode_version=i64(-1), ref=np.zeros(11),
         cout=new_controller_output(), u=np.zeros(n), u_app=np.zeros(n), speed_rpm=_speed0(prep), speed_act=_speed0(prep),
-        w_true=np.ones(n), w_plant=np.ones(n), telem_buf=np.zeros((lp.telem.delay + 1, n)), f5=np.zeros(5),
+        w_true=np.ones(n), w_plant=np.ones(n), telem_buf=np.zeros((lp.telem.delay + 1 if lp.telem.enabled else 1, n)), f5=np.zeros(5),
         acc=R.new_accumulators(n), clip=np.zeros(n, np.int64), log=np.empty((prep.n_log, prep.n_channels)),
         i_log=i64(0))
 
