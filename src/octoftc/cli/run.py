@@ -220,7 +220,13 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="out
         def cb(i, n, name):
             prog.update(task, total=n, completed=i, description=f"flying {name}")
 
-        metrics = _reproduce(out, progress=cb, seeds=seeds)
+        try:
+            metrics = _reproduce(out, progress=cb, seeds=seeds)
+        except KeyboardInterrupt:
+            prog.stop()
+            typer.echo(f"interrupted: the run folders finished in {out} are whole; report.md is not written",
+                       err=True)
+            raise typer.Exit(EXIT_INTERRUPTED)
     ok = sum(1 for k, m in metrics.items() if m["completed"])
     typer.echo(f"{ok}/{len(metrics)} runs completed; report: {out / 'report.md'}")
 
