@@ -121,7 +121,8 @@ def moment_axis_kernel(B, w, Ixx, Iyy, e_out):
 @kernel
 def decide_mode(B, w, Ixx, Iyy, pair_axis, mode_hint, axis_out):
     """The report's mode and kept axis for reported effectiveness ``w``: the rank rule
-    (D8), or ``mode_hint`` when it is >= 0 (a trim-aware decision made before the flight);
+    (D8), or ``mode_hint`` when it is >= 0 (the trim-aware mode of the reported set, from the
+    loop's reconfiguration table, ``modes.select = "trim"``);
     the axis is the pair's (D9) in roll-only mode with ``pair_axis``, else (1, 0)."""
     mode = control_mode_kernel(B, w, RANK_TOL) if mode_hint < 0 else mode_hint
     axis_out[0] = 1.0

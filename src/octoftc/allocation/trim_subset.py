@@ -1,5 +1,5 @@
 """Allocator kind ``trim-subset``: the ``joint`` allocator over the rotors that run in the
-least-|N| level yaw-free trim of the run's fault set (the primary-axis controller's
+least-|N| level yaw-free trim of the reported fault set (the primary-axis controller's
 ``rotors = "trim"``, docs/spinning.md).
 
 For a set with a level hover only while spinning (class ``level-spinning``), e.g. {4,5,6,7,8}
@@ -7,12 +7,13 @@ or {1,2,3,5}, the least-|N| level trim (:func:`octoftc.plant.equilibria.level_sp
 runs an opposite pair; allocating over every healthy rotor instead puts the spin-up's operating
 points outside the pseudo-inverse's range. This kind allocates over that subset only:
 
-* before the flight (``build_for``, called by the engine with the set the FDI will report) it
-  finds the subset (``mask``, 1 = used); for a set with a yaw-holding level hover, or without
-  any level yaw-free trim, the mask is all ones and the kind is the ``joint`` allocator;
-* in flight, whenever the report's version changes and its healthy rotors are the designed set,
-  it re-decides the mode and the kept axis (D8, D9) for the masked effectiveness and hands the
-  ``joint`` step a report of the subset; any other report passes unchanged.
+* per reported set (the design table's hook :func:`set_design`, computed from that set alone when
+  it is first reported; nothing before the flight) it finds the subset (1 = used); for a set with
+  a yaw-holding level hover, or without any level yaw-free trim, the mask is all ones;
+* in flight, whenever the report's version changes, it reads the reported set's mask
+  (``report.design[0]``, the healthy-set index the loop's reconfiguration stage installed),
+  re-decides the mode and the kept axis (D8, D9, the rank rule) for the masked effectiveness and
+  hands the ``joint`` step a report of the subset.
 
 Use it with ``controller.kind = "primary-axis"`` and ``controller.rotors = "trim"`` (the design
 for the same subset).
@@ -41,8 +42,7 @@ class Config(StageConfig):
 
 class Params(NamedTuple):
     joint: pinv.Params
-    mask: np.ndarray  # (n,) 1.0 = the rotor is allocated when the report is the designed set
-    healthy: np.ndarray  # (n,) 1.0 where the designed set is healthy
+    mask: np.ndarray  # (2^n, n) per healthy-set index: 1.0 = the rotor is allocated (filled in flight)
     pair_axis: bool
 
 
@@ -71,19 +71,33 @@ def subset_mask(vehicle, w) -> np.ndarray:
     return used.astype(float) if int(used.sum()) >= 2 else ones
 
 
-def build_for(config: Config, vehicle, dt: float, B, effectiveness) -> Params:
-    jc = pinv.JointConfig(redistribute=config.redistribute)
-    w = np.asarray(effectiveness, dtype=float)
-    return Params(pinv.build(jc, vehicle, dt, B), subset_mask(vehicle, w), (w > 0).astype(float), True)
-
-
 def build(config: Config, vehicle, dt: float, B) -> Params:
-    """Without the run's faults: the healthy set (the mask is all ones: the joint allocator)."""
-    return build_for(config, vehicle, dt, B, np.ones(np.asarray(B).shape[1]))
+    """The joint allocator and an empty per-set table (every mask filled in flight, :func:`install_set`)."""
+    jc = pinv.JointConfig(redistribute=config.redistribute)
+    n = np.asarray(B).shape[1]
+    return Params(pinv.build(jc, vehicle, dt, B), np.ones((2 ** n, n)), True)
+
+
+def follows_report(params: Params) -> bool:
+    """Hook: the design table fills this kind's masks in flight."""
+    return True
+
+
+def set_design(config: Config, ctx, w) -> dict:
+    """Hook of the design table: the subset mask of reported set ``w`` (:func:`subset_mask`)."""
+    return {"mask": subset_mask(ctx.vehicle, w)}
+
+
+def install_set(params: Params, s: int, data: dict) -> None:
+    params.mask[s] = np.asarray(data["mask"], dtype=float)
+
+
+#: Hook: the allocator always has a mask (all ones at worst).
+NEEDS_DESIGN = False
 
 
 def init_state(params: Params) -> State:
-    n = params.mask.shape[0]
+    n = params.mask.shape[1]
     return State(pinv.init_state(params.joint), new_report(n), np.full(1, -1, np.int64))
 
 
@@ -97,21 +111,20 @@ def reset(params, state):
 def step(params, state, report, cout, u_max, u_out, clip_count):
     rep = state.rep
     if report.version[0] != state.seen[0]:
-        n = params.mask.shape[0]
-        designed = True
+        n = params.mask.shape[1]
+        s = report.design[0]
+        sub = s >= 0  # the reported set's mask is installed
         for i in range(n):
-            if (report.w[i] > 0.0) != (params.healthy[i] > 0.0):
-                designed = False
-        for i in range(n):
-            rep.w[i] = report.w[i] * params.mask[i] if designed else report.w[i]
+            rep.w[i] = report.w[i] * params.mask[s, i] if sub else report.w[i]
             rep.w_hat[i] = report.w_hat[i]
-        if designed:
+        if sub:
             jp = params.joint
             rep.mode[0] = decide_mode(jp.B, rep.w, jp.Ixx, jp.Iyy, params.pair_axis, -1, rep.axis)
         else:
             rep.mode[0] = report.mode[0]
             rep.axis[0] = report.axis[0]
             rep.axis[1] = report.axis[1]
+        rep.design[0] = s
         rep.version[0] = report.version[0]
         state.seen[0] = report.version[0]
     return pinv.step(params.joint, state.joint, rep, cout, u_max, u_out, clip_count)

@@ -63,9 +63,12 @@ def result_row(spec, run, res, cls) -> dict:
     fail = m["failure"] or {}
     row = {
         **_run_cols(spec, run, sc),
-        "noise": sc.noise.enabled, "start": res.start,
+        "noise": sc.noise.enabled, "start": res.start, "foreknowledge": ",".join(m["foreknowledge"]),
         **_class_cols(cls),
-        "completed": bool(m["completed"]), "outcome": "survived" if m["completed"] else "diverged",
+        "completed": bool(m["completed"]),
+        # a reported set the controller has no design for ends the run in flight (status NO_DESIGN)
+        "outcome": "survived" if m["completed"] else ("no-design" if fail.get("healthy_rotors") is not None
+                                                      else "diverged"),
         "failure_time_s": fail.get("time_s"), "failure_reason": fail.get("reason"),
         "failure_value": _num(fail.get("value")), "failure_unit": fail.get("unit"),
         "failure_state": fail.get("state"),
@@ -110,7 +113,7 @@ def no_design_row(spec, run, sc, cls, exc) -> dict:
     outcome ``no-design``, not completed, the reason in ``failure_reason``, no metrics."""
     row = {
         **_run_cols(spec, run, sc),
-        "noise": sc.noise.enabled, "start": None, **_class_cols(cls),
+        "noise": sc.noise.enabled, "start": None, "foreknowledge": None, **_class_cols(cls),
         "completed": False, "outcome": "no-design", "failure_time_s": 0.0, "failure_reason": f"no design: {exc}",
         "failure_value": None, "failure_unit": None, "failure_state": None, "mode": cls.mode,
         "healthy_rotors": [i + 1 for i, c in enumerate(run.mask) if c == "1"],

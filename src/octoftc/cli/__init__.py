@@ -53,7 +53,7 @@ def resolve(scenario: str):
 
 
 def _register() -> None:
-    from . import animate, compare, run, sweep, sweep_report, trim, wind  # noqa: F401  (each module registers its commands on `app`)
+    from . import animate, compare, design_table, run, sweep, sweep_report, trim, wind  # noqa: F401  (each module registers its commands on `app`)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -136,6 +136,11 @@ class Core:
         # the vehicles and their one typed list
         self.m = int(num_envs)
         self.sims = [E.Simulator(self.base_scenario) for _ in range(self.m)]
+        if self.sims[0].prepared.table is not None:  # the vector step does not serve the loop's pauses
+            raise ConfigError("the Gymnasium environments fly without in-flight reconfiguration: a controller or "
+                              "allocator that follows the report, or modes.select = 'trim', is not supported here "
+                              "(fly it with octoftc.sim.engine.Simulator)", field="modes.select",
+                              value=self.base_scenario.modes.select)
         self.k_action = 4 if action_mode == "rates" else n
         self.setpoint = np.zeros((self.m, 4))
         ctxs = []
@@ -217,10 +222,7 @@ class Core:
         _copy_into(L.FaultParams(*faults), c.lp.F, "lp.F")
         sc = self.base_scenario
         cm, fm, am = prep.modules
-        if sc.fdi.kind == "oracle":
-            fp = fm.build(sc.fdi, prep.vehicle, sc.dt_s, np.asarray(c.lp.P.B), faults=c.lp.F, mode_hint=(None, -1))
-        else:
-            fp = fm.build(sc.fdi, prep.vehicle, sc.dt_s, np.asarray(c.lp.P.B))
+        fp = E.build_fdi(fm, sc.fdi, prep.vehicle, sc.dt_s, np.asarray(c.lp.P.B), c.lp.F)
         _copy_into(fp, c.fp, "fp")
         _copy_into(E._new_state(prep, seed), c.ls, "ls")
         _copy_into(cm.init_state(c.cp), c.cs, "cs")

@@ -18,6 +18,10 @@ from ..scenarios.stage_config import StageConfig
 
 _Unit = Field(ge=0.0, le=1.0)
 
+#: Hook: this kind is told the truth; the engine passes the run's true fault record to ``build``
+#: (``faults=``). The only stage besides the plant's actuators that reads it.
+READS_FAULTS = True
+
 
 class Config(StageConfig):
     """``[fdi] kind = "oracle"`` (default): told the truth, ``delay_s`` late."""
@@ -35,15 +39,13 @@ class Params(NamedTuple):
     ramp_s: np.ndarray  # (n,) s
     w_final: np.ndarray  # (n,) reported value once the fault has developed
     quantum: float
-    hint_w: np.ndarray  # (n,) the report for which ``hint_mode`` holds
-    hint_mode: int  # -1 = none
 
 
 class State(NamedTuple):
     w: np.ndarray  # (n,) scratch
 
 
-def build(config: Config, vehicle, dt, B, faults=None, mode_hint=(None, -1)) -> Params:
+def build(config: Config, vehicle, dt, B, faults=None) -> Params:
     """``faults``: the run's true fault record (:class:`octoftc.sim.loop.FaultParams`)."""
     from ..errors import ConfigError
 
@@ -61,9 +63,7 @@ def build(config: Config, vehicle, dt, B, faults=None, mode_hint=(None, -1)) -> 
         first = float(onset[np.isfinite(onset)].min()) if np.any(np.isfinite(onset)) else 0.0
         onset = np.where(np.isfinite(onset) | (rep != 1.0), np.where(np.isfinite(onset), onset, first), np.inf)
         w_final = rep
-    hint_w, hint_mode = mode_hint
-    return Params(onset + config.delay_s, np.asarray(faults.ramp_s, dtype=float), w_final, float(config.quantum),
-                  np.ones(n) if hint_w is None else np.asarray(hint_w, dtype=float), int(hint_mode))
+    return Params(onset + config.delay_s, np.asarray(faults.ramp_s, dtype=float), w_final, float(config.quantum))
 
 
 def init_state(params: Params) -> State:
@@ -94,11 +94,7 @@ def step(params, state, t, dt, meas, u_cmd, report):
             changed = True
         state.w[i] = wv
     if changed:
-        same = params.hint_mode >= 0
         for i in range(n):
             report.w[i] = state.w[i]
             report.w_hat[i] = state.w[i]
-            if state.w[i] != params.hint_w[i]:
-                same = False
-        report.mode_hint[0] = params.hint_mode if same else -1
         report.version[0] += 1

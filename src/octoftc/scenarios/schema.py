@@ -230,8 +230,17 @@ class Scenario(_Model):
 
     def with_(self, **changes) -> "Scenario":
         """A validated copy with top-level fields or dotted sub-fields changed, e.g.
-        ``sc.with_(seed=3, **{"wind.enabled": False})``."""
+        ``sc.with_(seed=3, **{"wind.enabled": False})``. A new controller table whose kind pairs
+        with another allocator (hook ``DEFAULT_ALLOCATION``) takes it when no allocation is named
+        in ``changes`` and this scenario's is the plain default (``joint``)."""
         data = self.model_dump()
+        ctl = changes.get("controller")
+        if ctl is not None and not any(k == "allocation" or k.startswith("allocation.") for k in changes):
+            kind = ctl.get("kind", "smc") if isinstance(ctl, dict) else getattr(ctl, "kind", "smc")
+            from ..sim.registry import default_allocation
+
+            if default_allocation(kind) is not None and data["allocation"] == _default("allocation").model_dump():
+                data.pop("allocation")  # parse_scenario takes the kind's pairing
         for key, val in changes.items():
             parts = key.split(".")
             d = data
@@ -246,6 +255,14 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
         from ..sim.registry import parse_stage
 
         data = dict(data)
+        if "allocation" not in data:  # a controller kind may pair with its own allocator (hook DEFAULT_ALLOCATION)
+            from ..sim.registry import default_allocation
+
+            ctl = data.get("controller") or {}
+            kind = ctl.get("kind", "smc") if isinstance(ctl, dict) else getattr(ctl, "kind", "smc")
+            alloc = default_allocation(kind) if isinstance(kind, str) else None
+            if alloc is not None:
+                data["allocation"] = {"kind": alloc}
         for stage in ("controller", "fdi", "allocation"):  # the kind's own table names the exact field
             if stage in data:
                 if stage == "controller":
@@ -282,9 +299,6 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
                           "'trim-subset' re-decides the mode and axis for its subset and always keeps a pair's own "
                           "axis; use two_rotor_axis = 'pair' or another allocation.kind",
                           field="modes.two_rotor_axis", value="roll")
-    if sc.modes.select == "trim" and sc.fdi.kind != "oracle":
-        raise ConfigError(f"invalid {source}:\n  field 'modes.select' = 'trim': the trim-aware mode is decided "
-                          "before the flight and needs fdi.kind = 'oracle'", field="modes.select", value="trim")
     from ..environment.dryden import dryden_preset
 
     dryden_preset(sc.wind.preset, altitude_m=sc.wind.altitude_m, airspeed_mps=sc.wind.airspeed_mps)  # validates

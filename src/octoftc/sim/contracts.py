@@ -65,8 +65,10 @@ class Report(NamedTuple):
     axis : (2,) unit (p-dot, q-dot) axis kept in roll-only mode (D9)
     version : (1,) int64, incremented by the FDI stage every time w, mode or axis change
     w_hat : (n,) the estimator's raw estimate before the decision layer (= w for the oracle)
-    mode_hint : (1,) int64, -1 = the loop decides the mode from the rank of w (D8); >= 0 = use
-        this mode (a trim-aware decision made before the flight, ``modes.select = "trim"``)
+    design : (1,) int64, the healthy-set index of the reported set (bit i set when rotor i + 1 is
+        reported with w > 0: :func:`octoftc.sim.design_table.set_index`), written by the loop's
+        reconfiguration stage when the version changes once that set's designs are installed;
+        kinds with per-set designs fly the slot it names (-1: none yet)
     """
 
     w: np.ndarray
@@ -74,7 +76,7 @@ class Report(NamedTuple):
     axis: np.ndarray
     version: np.ndarray
     w_hat: np.ndarray
-    mode_hint: np.ndarray
+    design: np.ndarray
 
 
 class ControllerOutput(NamedTuple):

@@ -63,18 +63,21 @@ def analysis_scenario(sc, w, position_scale: float):
     step, and the position loop at ``position_scale``."""
     return sc.with_(**{
         "faults.effectiveness": [float(v) for v in w], "faults.onset_s": 0.0,
+        **({"controller.effectiveness": [float(v) for v in w]} if "effectiveness" in type(sc.controller).model_fields else {}),
         "faults.events": [], "fdi": {"kind": "oracle"}, "initial.state": "relaxed-hover",
         "wind.enabled": False, "noise.enabled": False, "log_every": 0, "seed": 1,
         "trajectory.amplitude_m": 0.0, "trajectory.climb_s": 0.0, "trajectory.z_des_m": 0.0,
         "trajectory.ramp_s": 0.0, "duration_s": 3600.0, "controller.position_scale": float(position_scale)})
 
 
-def coupled_stability(sc, n_steps: int = FLOQUET_STEPS, newton: int = NEWTON_ITERATIONS,
+def coupled_stability(sc, *, simulator, n_steps: int = FLOQUET_STEPS, newton: int = NEWTON_ITERATIONS,
                       eps: float = 1e-6) -> CoupledStability:
     """Floquet multipliers of scenario ``sc``'s closed loop at its relative equilibrium (module
     docstring). ``sc`` must start in a hover, hold a point, and fly without wind and noise
-    (:func:`analysis_scenario` makes one)."""
-    from .engine import Simulator
+    (:func:`analysis_scenario` makes one). ``simulator``: the class that flies it
+    (:class:`octoftc.sim.engine.Simulator`; passed in, so that this module does not import the engine,
+    which uses it)."""
+    Simulator = simulator
 
     def G(z):
         """The turned-back N-step map from z (None if the loop leaves its envelope)."""
@@ -129,7 +132,7 @@ def _turned_back(x, xi, alpha, p0):
     return np.r_[z, ca * xi[0] + sa * xi[1], -sa * xi[0] + ca * xi[1], xi[2]]
 
 
-def choose_position_scale(sc, w) -> tuple[float, float]:
+def choose_position_scale(sc, w, *, simulator) -> tuple[float, float]:
     """(scale, growth rate [1/s]): the first of :data:`POSITION_SCALES` whose coupled loop about the
     hover of set ``w`` (n,) is stable (growth rate < 0), else the one that grows slowest. Kept on
     disk (the package's cache folder, named after a digest of every source file), so each set is
@@ -148,7 +151,7 @@ def choose_position_scale(sc, w) -> tuple[float, float]:
         pass
     best = None
     for s in POSITION_SCALES:
-        st = coupled_stability(analysis_scenario(sc, w, s))
+        st = coupled_stability(analysis_scenario(sc, w, s), simulator=simulator)
         if best is None or st.growth_rate < best[1]:
             best = (s, st.growth_rate)
         if st.growth_rate < 0.0:  # the first stable scale (it also grows slowest so far)

@@ -17,13 +17,13 @@ from functools import lru_cache
 import numpy as np
 
 from .._numba import JIT_DISABLED, bound_entry
-from ..allocation.modes import MODE_FULL, MODE_NO_YAW, MODES, control_mode
+from ..allocation.modes import MODE_FULL, MODES, control_mode
 from ..environment.dryden import discretize, dryden_initial_state, dryden_preset
 from ..environment.noise import noise_sigma
 from ..errors import ConfigError, DesignError
 from ..plant.dynamics import STATE_NAMES, plant_params, rk4_work
 from ..plant.equilibria import equilibrium_state
-from ..plant.geometry import effectiveness_matrix, hover_trim
+from ..plant.geometry import effectiveness_matrix
 from ..plant.vehicle import Vehicle, load_vehicle
 from ..scenarios.schema import Scenario
 from ..scenarios.trajectory import TrajParams
@@ -31,7 +31,8 @@ from . import loop as L
 from .budget import check_log_budget, log_rows
 from . import records as R
 from .contracts import new_controller_output, new_measured, new_report
-from .registry import allocator_reset, controller_reset, fdi_reset, kind_module
+from .design_table import set_weights, trim_aware_mode
+from .registry import kind_module
 
 
 
@@ -54,21 +55,17 @@ def design_vehicle(sc: Scenario, vehicle: Vehicle) -> Vehicle:
     return vehicle if lim is None else vehicle.replace(rotor_speed_max_rpm=float(lim))
 
 
-def trim_aware_mode(B: np.ndarray, w, weight_N: float, u_max: float) -> int:
-    """D8 refined (``modes.select = "trim"``): a full-rank set whose level hover cannot also
-    zero the yaw moment with 0 <= Omega^2 <= Omega_max^2 flies in no-yaw mode (it would
-    otherwise sit on its bounds trying to hold yaw). That covers the sets with a level hover
-    only while spinning (``level-spinning``) and those with no level hover at all, whose only
-    hovers give up yaw too (``relaxed``: docs/spinning.md). A yaw-holding level trim without
-    roll/pitch margin (``moment_margins``; a hexarotor with two adjacent rotors lost) cannot be held
-    either: its hovers are relaxed ones, so it flies in no-yaw mode too."""
-    from ..plant.equilibria import LEVEL_MARGIN_MIN_NM
-    from ..plant.geometry import moment_margins
+def effective_mode_select(sc: Scenario) -> str:
+    """The mode rule the run flies with: the controller kind's own (hook ``MODE_SELECT`` of its module;
+    kind ``auto``: ``"trim"``), else ``modes.select``."""
+    return getattr(kind_module("controller", sc.controller.kind), "MODE_SELECT", None) or sc.modes.select
 
-    full, _, _ = hover_trim(B, weight_N, w, rows=(0, 1, 2, 3), u_max=u_max)
-    if full and moment_margins(B, w, weight_N, u_max)[0] <= LEVEL_MARGIN_MIN_NM:
-        full = False
-    return MODE_FULL if full else MODE_NO_YAW
+
+def named_design_config(sc: Scenario):
+    """The primary-axis Config whose operating point a relaxed-hover start uses (controller hook
+    ``hover_config(config)``; None: the kind has none, the least-tilt relaxed hover is used)."""
+    hook = getattr(kind_module("controller", sc.controller.kind), "hover_config", None)
+    return None if hook is None else hook(sc.controller)
 
 
 def initial_hover(sc: Scenario, vehicle: Vehicle, F: L.FaultParams):
@@ -78,7 +75,7 @@ def initial_hover(sc: Scenario, vehicle: Vehicle, F: L.FaultParams):
     ``F`` are the run's faults; a non-level start needs each present from t = 0 (ConfigError naming
     ``initial.state`` otherwise), and the hover is one for their effectiveness. The hover is the controller's own
     operating point when it has one (kinds ``primary-axis`` and ``auto``:
-    :func:`octoftc.control.primary_axis.operating_point`), else the least-tilt relaxed hover of
+    :func:`octoftc.control.primary_axis.operating_point`, hook ``hover_config``), else the least-tilt relaxed hover of
     :func:`octoftc.control.primary_axis.design.select_hover`. ``auto`` starts there only when no
     level hover can be held even with yaw free (:func:`octoftc.plant.equilibria.holds_level`: class
     ``relaxed``, within the rotor limit) and a relaxed hover exists. Refused before the flight (:func:`_check_relaxed_start`): a report that is not the
@@ -103,7 +100,7 @@ def initial_hover(sc: Scenario, vehicle: Vehicle, F: L.FaultParams):
     u_max = rotor_speed_sq_max(sc, vehicle)
     if state == "auto" and holds_level(vehicle, w, u_max, sc.geometry):
         return None
-    cfg = {"primary-axis": sc.controller, "auto": getattr(sc.controller, "primary_axis", None)}.get(sc.controller.kind)
+    cfg = named_design_config(sc)
     _check_relaxed_start(sc, vehicle, F, state, cfg is not None)
     try:
         if cfg is not None:
@@ -133,7 +130,8 @@ def _check_relaxed_start(sc: Scenario, vehicle: Vehicle, F: L.FaultParams, state
     w = np.asarray(F.w_final, dtype=float)
     fdi = sc.fdi
     rep = getattr(fdi, "reported_effectiveness", None)
-    if fdi.kind != "oracle" or getattr(fdi, "delay_s", 0.0) > 0 or (rep is not None and not np.array_equal(rep, w)):
+    told = getattr(kind_module("fdi", fdi.kind), "READS_FAULTS", False)  # the oracle: told the truth
+    if not told or getattr(fdi, "delay_s", 0.0) > 0 or (rep is not None and not np.array_equal(rep, w)):
         raise ConfigError(f"field 'initial.state' = {state!r}: a start in the relaxed hover needs the report to be "
                           "the flown set from t = 0 (fdi.kind = 'oracle', delay_s = 0, no reported_effectiveness "
                           f"other than the faults); got fdi.kind = {fdi.kind!r}", field="initial.state", value=state)
@@ -142,8 +140,10 @@ def _check_relaxed_start(sc: Scenario, vehicle: Vehicle, F: L.FaultParams, state
                           f"ring geometry; a start in its hover needs geometry = 'ring', not {sc.geometry!r}",
                           field="initial.state", value=state)
     B = effectiveness_matrix(vehicle, sc.geometry)
-    _, m = _mode_hint(sc, vehicle, B, F)  # the report is w (checked above): the mode it starts in
-    if m < 0:  # modes.select = "rank"
+    # the report is w (checked above): the mode it starts in
+    if effective_mode_select(sc) == "trim":
+        m = trim_aware_mode(B, w, vehicle.weight_N, rotor_speed_sq_max(sc, vehicle))
+    else:
         m = control_mode(B, w)
     if m == MODE_FULL:
         raise DesignError(f"field 'modes.select' = {sc.modes.select!r}: this set is full rank, so the report's mode "
@@ -167,26 +167,6 @@ def fault_params(sc: Scenario, n: int) -> L.FaultParams:
     return L.FaultParams(onset, w_final, ramp, kind)
 
 
-def expected_effectiveness(sc: Scenario, F: L.FaultParams) -> np.ndarray:
-    """The effectiveness (n,) the run's FDI reports once every fault has developed: the oracle's
-    ``reported_effectiveness`` if set, else the true final values. Controller kinds designed
-    before the flight for one set (``build_for``) are designed for this one."""
-    rep = getattr(sc.fdi, "reported_effectiveness", None)
-    return np.asarray(rep if rep is not None else F.w_final, dtype=float).copy()
-
-
-def _mode_hint(sc: Scenario, veh: Vehicle, B: np.ndarray, F: L.FaultParams):
-    """(w, mode) for the trim-aware rule: decided before the flight for the final report."""
-    if sc.modes.select != "trim":
-        return None, -1
-    rep = getattr(sc.fdi, "reported_effectiveness", None)
-    w = np.asarray(rep if rep is not None else F.w_final, dtype=float)
-    m = control_mode(B, w)
-    if m == MODE_FULL:
-        m = trim_aware_mode(B, w, veh.weight_N, rotor_speed_sq_max(sc, veh))
-    return w, m
-
-
 @dataclass
 class Prepared:
     """Everything built from a scenario before the flight (no randomness drawn)."""
@@ -204,26 +184,83 @@ class Prepared:
     x0: np.ndarray  # (12,) the state at t = 0 (zeros: level at rest; else the relaxed hover)
     u0: np.ndarray  # (n,) the rotor commands Omega^2 at t = 0 [rpm^2]
     start: str  # "level" | "relaxed-hover": the resolved initial.state
+    table: object = None  # the DesignTable the reconfiguration stage is served from (None: not used)
+    foreknowledge: tuple = ()  # the scenario fields that named a fault set before the flight
 
 
-def resolve_position_scale(sc: Scenario, veh: Vehicle, F: L.FaultParams) -> Scenario:
-    """``sc`` with the primary-axis controller's ``position_scale = "auto"`` replaced by the first
-    scale whose coupled loop about the hover of the set it is designed for is stable
-    (:func:`octoftc.sim.coupled.choose_position_scale`); 1 where that set has no hover to analyse
-    (the design or the start then says why). The run's resolved scenario records the number."""
-    from ..control.primary_axis import design_set
+def position_scale_of(sc: Scenario, pa_config, w) -> float:
+    """The primary-axis position scale for set ``w`` (n,) under design options ``pa_config`` (a
+    primary-axis Config): the first scale whose coupled loop about the set's hover is stable
+    (:func:`octoftc.sim.coupled.choose_position_scale`, flying this scenario's vehicle, limits and
+    allocator with the design named for ``w``); 1 where the set has no hover to analyse."""
     from .coupled import choose_position_scale
 
-    w = design_set(sc.controller, veh, expected_effectiveness(sc, F))
+    base = sc.with_(**{"controller": {**pa_config.model_dump(), "kind": "primary-axis",
+                                      "effectiveness": [float(v) for v in w]},
+                       "modes.select": effective_mode_select(sc)})
     try:
-        scale, _ = choose_position_scale(sc, w)
+        scale, _ = choose_position_scale(base, w, simulator=Simulator)
     except DesignError:
         scale = 1.0
-    return sc.with_(**{"controller.position_scale": scale})
+    return scale
+
+
+#: The scenario fields that do not enter a design (the run's own: its faults, FDI, wind, noise...).
+_RUN_FIELDS = ("name", "description", "seed", "wind", "noise", "trajectory", "duration_s", "faults", "fdi",
+               "initial", "log_every", "after_s")
+
+
+def design_table(sc: Scenario, veh: Vehicle, modules, cp, ap):
+    """The :class:`~octoftc.sim.design_table.DesignTable` of a run whose controller or allocator
+    follows the report (hook ``follows_report(params)``) or that flies the trim-aware mode rule;
+    None otherwise. Its key digests the design options: the scenario less its run fields, the
+    vehicle's every field, the mode rule."""
+    from .design_table import MAX_TABLE_ROTORS, DesignContext, DesignTable, options_key
+
+    cm, _, am = modules
+    follow_c = getattr(cm, "follows_report", lambda p: False)(cp)
+    follow_a = getattr(am, "follows_report", lambda p: False)(ap)
+    select = effective_mode_select(sc)
+    if not (follow_c or follow_a or select == "trim"):
+        return None
+    n = veh.n_rotors
+    if n > MAX_TABLE_ROTORS:
+        raise ConfigError(f"field 'controller.kind' = {sc.controller.kind!r}: in-flight reconfiguration (designs per "
+                          f"reported set, modes.select = 'trim') supports at most {MAX_TABLE_ROTORS} rotors; this "
+                          f"vehicle has {n}", field="controller.kind", value=sc.controller.kind)
+    veh_d = design_vehicle(sc, veh)
+    d = sc.model_dump(mode="json")
+    for k in _RUN_FIELDS:
+        d.pop(k, None)
+    key = options_key({"scenario": d, "vehicle": repr(veh_d), "select": select, "follow": [follow_c, follow_a]})
+    ctx = DesignContext(veh_d, effectiveness_matrix(veh_d, sc.geometry), float(sc.dt_s),
+                        lambda cfg, w: position_scale_of(sc, cfg, w))
+    return DesignTable(key, n, select, ctx, controller=(cm, sc.controller) if follow_c else None,
+                       allocation=(am, sc.allocation) if follow_a else None)
+
+
+def _reconfig_params(table, n: int) -> L.ReconfigParams:
+    if table is None:
+        return L.ReconfigParams(False, np.zeros(1, np.int64), np.full(1, -1, np.int64))
+    return L.ReconfigParams(True, np.zeros(2 ** n, np.int64), np.full(2 ** n, -1, np.int64))
+
+
+def foreknowledge(sc: Scenario, start: str) -> tuple:
+    """The scenario fields that named a fault set before the flight (a study of a known set, kept
+    out of in-flight survival counts): the controller's named design set (hook ``named_sets``)
+    and a start in the relaxed hover of the run's faults."""
+    hook = getattr(kind_module("controller", sc.controller.kind), "named_sets", None)
+    names = list(hook(sc.controller)) if hook is not None else []
+    if start != "level":
+        names.append("initial.state")
+    return tuple(names)
 
 
 def prepare(sc: Scenario) -> Prepared:
-    """The constant inputs of the compiled loop for scenario ``sc``."""
+    """The constant inputs of the compiled loop for scenario ``sc``. Nothing here reads the true
+    faults but the plant's fault record ``F`` and the kinds that declare ``READS_FAULTS`` (the
+    oracle); the designs that depend on the fault set come in flight, from the report
+    (:func:`design_table`)."""
     veh = load_vehicle(sc.vehicle)
     n = veh.n_rotors
     P = plant_params(veh, sc.geometry)
@@ -231,8 +268,15 @@ def prepare(sc: Scenario) -> Prepared:
     tr = sc.trajectory
     T = TrajParams(tr.omega_radps, tr.z_des_m, tr.climb_s, tr.ramp_s, tr.amplitude_m, math.radians(tr.psi_d_deg))
     F = fault_params(sc, n)
-    if sc.controller.kind == "primary-axis" and sc.controller.position_scale == "auto":
-        sc = resolve_position_scale(sc, veh, F)
+    cm = kind_module("controller", sc.controller.kind)
+    fm = kind_module("fdi", sc.fdi.kind)
+    am = kind_module("allocation", sc.allocation.kind)
+    select = effective_mode_select(sc)
+    if select != sc.modes.select:
+        sc = sc.with_(**{"modes.select": select})  # the resolved scenario says which rule was flown
+    resolve = getattr(cm, "resolve", None)  # e.g. a named design's position scale "auto" -> a number
+    if resolve is not None:
+        sc = sc.with_(controller=resolve(sc.controller, lambda cfg, w: position_scale_of(sc, cfg, w)))
     tm = sc.telemetry
     every = max(1, int(round(1.0 / (tm.rate_hz * sc.dt_s))))
     delay = int(round(tm.delay_s / (every * sc.dt_s)))
@@ -243,25 +287,15 @@ def prepare(sc: Scenario) -> Prepared:
     n_total = int(round(sc.duration_s / sc.dt_s))
     t_after = sc.after_s if sc.after_s is not None else sc.trajectory.climb_s
     tilt = math.radians(sc.limits.tilt_max_deg)
+    veh_d = design_vehicle(sc, veh)
+    cp = cm.build(sc.controller, veh_d, sc.dt_s, B)
+    fp = build_fdi(fm, sc.fdi, veh, sc.dt_s, B, F)
+    ap = am.build(sc.allocation, veh_d, sc.dt_s, B)
+    table = design_table(sc, veh, (cm, fm, am), cp, ap)
     lp = L.LoopParams(P, T, F, telem, D, float(sc.dt_s), n_total, bool(sc.wind.enabled), sig, math.cos(tilt), tilt,
                       float(sc.limits.position_error_max_m), float(rotor_speed_sq_max(sc, veh)),
-                      sc.modes.two_rotor_axis == "pair", float(t_after), 0.5 * sc.duration_s, int(sc.log_every))
-    cm = kind_module("controller", sc.controller.kind)
-    fm = kind_module("fdi", sc.fdi.kind)
-    am = kind_module("allocation", sc.allocation.kind)
-    veh_d = design_vehicle(sc, veh)
-    if hasattr(cm, "build_for"):  # a kind designed for the fault set it will fly (primary-axis, auto)
-        cp = cm.build_for(sc.controller, veh_d, sc.dt_s, B, expected_effectiveness(sc, F))
-    else:
-        cp = cm.build(sc.controller, veh, sc.dt_s, B)
-    if sc.fdi.kind == "oracle":
-        fp = fm.build(sc.fdi, veh, sc.dt_s, B, faults=F, mode_hint=_mode_hint(sc, veh, B, F))
-    else:
-        fp = fm.build(sc.fdi, veh, sc.dt_s, B)
-    if hasattr(am, "build_for"):  # an allocator laid out for the fault set it will fly (trim-subset)
-        ap = am.build_for(sc.allocation, veh_d, sc.dt_s, B, expected_effectiveness(sc, F))
-    else:
-        ap = am.build(sc.allocation, veh, sc.dt_s, B)
+                      sc.modes.two_rotor_axis == "pair", float(t_after), 0.5 * sc.duration_s, int(sc.log_every),
+                      _reconfig_params(table, n))
     n_channels = len(R.log_channels(n))
     check_log_budget(sc, n_channels)
     n_log = log_rows(n_total, sc.log_every)
@@ -270,7 +304,35 @@ def prepare(sc: Scenario) -> Prepared:
         x0, u0, start = np.zeros(12), np.full(n, veh.hover_speed_rpm ** 2), "level"
     else:
         x0, u0, start = equilibrium_state(h.axis, h.body_rate, h.body_velocity), h.rotor_speed_rpm ** 2, "relaxed-hover"
-    return Prepared(sc, veh, lp, cp, fp, ap, (cm, fm, am), spec, n_channels, n_log, x0, u0, start)
+    return Prepared(sc, veh, lp, cp, fp, ap, (cm, fm, am), spec, n_channels, n_log, x0, u0, start, table,
+                    foreknowledge(sc, start))
+
+
+def build_fdi(fm, config, vehicle: Vehicle, dt: float, B, F: L.FaultParams):
+    """The FDI kind's Params: only a kind that is told the truth (hook ``READS_FAULTS``: the oracle)
+    gets the run's fault record ``F``."""
+    if getattr(fm, "READS_FAULTS", False):
+        return fm.build(config, vehicle, dt, B, faults=F)
+    return fm.build(config, vehicle, dt, B)
+
+
+def install(prep: Prepared, s: int) -> bool:
+    """Install the designs and mode of healthy-set index ``s`` from the run's design table into its
+    loop parameters (in place; the loop is paused on ``s``). Returns False when the controller kind
+    has no design for the set and needs one (hook ``NEEDS_DESIGN``): the run then ends (status
+    NO_DESIGN), and ``s`` stays uninstalled."""
+    e = prep.table.entry(s)
+    cm, _, am = prep.modules
+    rc = prep.lp.rc
+    rc.mode[s] = e["mode"]
+    if "allocation" in e:
+        am.install_set(prep.ap, s, e["allocation"])
+    if "controller" in e:
+        cm.install_set(prep.cp, s, e["controller"])
+        if e["controller"] is None and getattr(cm, "NEEDS_DESIGN", False):
+            return False
+    rc.known[s] = 1
+    return True
 
 
 def _speed0(prep: Prepared) -> np.ndarray:
@@ -297,7 +359,7 @@ def _new_state(prep: Prepared, seed: int) -> L.LoopState:
         cout=new_controller_output(), u=np.zeros(n), u_app=np.zeros(n), speed_rpm=_speed0(prep), speed_act=_speed0(prep),
         w_true=np.ones(n), w_plant=np.ones(n), telem_buf=np.zeros((lp.telem.delay + 1, n)), f5=np.zeros(5),
         acc=R.new_accumulators(n), clip=np.zeros(n, np.int64), log=np.empty((prep.n_log, prep.n_channels)),
-        i_log=i64(0))
+        i_log=i64(0), pending=i64(-1))
 
 
 def _measured_at_hover(prep: Prepared):
@@ -346,6 +408,8 @@ class SimResult:
     report : the fault report at the end {"w", "mode", "healthy_rotors", "version"}
     wall_time_s : wall time of the compiled loop; compile_time_s : of loading/compiling it
     start : "level" or "relaxed-hover", where the run began (``initial.state`` resolved)
+    foreknowledge : the scenario fields that named a fault set before the flight (empty: every design
+        came from the report in flight; :func:`foreknowledge`)
     steps : steps flown; partial : True if the run was interrupted before its end
     """
 
@@ -364,6 +428,7 @@ class SimResult:
     partial: bool = False
     extra: dict = field(default_factory=dict)
     start: str = "level"  # the resolved initial.state: "level" or "relaxed-hover"
+    foreknowledge: list = field(default_factory=list)  # scenario fields that named a fault set before the flight
 
     def channel(self, name: str) -> np.ndarray:
         names = [c[0] for c in self.channels]
@@ -374,7 +439,8 @@ class SimResult:
         """metrics.json content (keys: :data:`METRIC_KEYS`); never NaN or infinite."""
         sc = self.scenario
         num = R.metrics_from_accumulators(self.raw_metrics, self.vehicle.n_rotors, sc.dt_s)
-        out = {"scenario": sc.name, "seed": sc.seed, "start": self.start, "duration_s": sc.duration_s, "dt_s": sc.dt_s,
+        out = {"scenario": sc.name, "seed": sc.seed, "start": self.start, "foreknowledge": list(self.foreknowledge),
+               "duration_s": sc.duration_s, "dt_s": sc.dt_s,
                "completed": bool(self.completed), "failure": self.failure, "partial": bool(self.partial),
                "mode": R.mode_at_end(self.raw_metrics), "healthy_rotors": self.report["healthy_rotors"], **num,
                "wall_time_s": float(self.wall_time_s), "compile_time_s": float(self.compile_time_s)}
@@ -386,7 +452,7 @@ class SimResult:
 
 
 #: The keys of metrics.json, in order.
-METRIC_KEYS = ("scenario", "seed", "start", "duration_s", "dt_s", "completed", "failure", "partial", "mode",
+METRIC_KEYS = ("scenario", "seed", "start", "foreknowledge", "duration_s", "dt_s", "completed", "failure", "partial", "mode",
                "healthy_rotors",
                *R.METRIC_NAMES, "fdi", "wall_time_s", "compile_time_s")
 
@@ -394,6 +460,11 @@ METRIC_KEYS = ("scenario", "seed", "start", "duration_s", "dt_s", "completed", "
 def _failure(sc: Scenario, status: int, t_fail: float, idx: int, val: float) -> dict | None:
     if status in (L.RUNNING, L.DONE):
         return None
+    if status == L.NO_DESIGN:
+        healthy = [i + 1 for i in range(64) if (idx >> i) & 1]
+        return {"time_s": t_fail, "reason": f"no design: controller kind {sc.controller.kind!r} has no design for "
+                f"the reported set of healthy rotors {healthy} (no relaxed hover)", "value": float(idx), "unit": "",
+                "healthy_rotors": healthy}
     if status == L.NON_FINITE:
         name = STATE_NAMES[idx]
         return {"time_s": t_fail, "reason": f"non-finite state {name} ({val!r})", "value": val, "unit": "",
@@ -438,6 +509,7 @@ class Simulator:
             self.seed = int(seed)
         self.context = _context(self.prepared, self.seed)
         self._list = context_lists([self.context])
+        self.reconfigurations = []  # the sets installed in flight: {"time_s", "healthy_rotors", "mode", "design"}
         if self.compile_time_s == 0.0:
             t0 = time.perf_counter()
             # compile or load from the disk cache; later calls skip the dispatcher's typing
@@ -457,9 +529,32 @@ class Simulator:
                                   field="rotor_commands")
             self._u_ext[:] = u
         t0 = time.perf_counter()
-        flown = self._advance(self._list, 0, int(n_steps), self._u_ext, bool(ext))
+        n = int(n_steps)
+        flown = self._advance(self._list, 0, n, self._u_ext, bool(ext))
+        ls = self.context.ls
+        while ls.pending[0] >= 0 and flown < n and ls.status[0] == L.RUNNING:
+            self._reconfigure(int(ls.pending[0]))
+            flown += self._advance(self._list, 0, n - flown, self._u_ext, bool(ext))
         self.wall_time_s += time.perf_counter() - t0
         return int(flown)
+
+    def _reconfigure(self, s: int) -> None:
+        """The loop paused on healthy-set index ``s``, whose designs it has not installed: install
+        them from the design table (designed now if no table holds them yet; a function of the set
+        alone) and record it, or end the run if the controller has no design for the set."""
+        ls = self.context.ls
+        t = float(ls.k[0] * self.scenario.dt_s)
+        ok = install(self.prepared, s)
+        e = self.prepared.table.entry(s)
+        c = e.get("controller")
+        self.reconfigurations.append({"time_s": t, "healthy_rotors": [i + 1 for i in range(self.n_rotors) if (s >> i) & 1],
+                                      "mode": MODES[e["mode"]] if e["mode"] >= 0 else "rank rule",
+                                      "design": None if c is None else {"position_scale": float(c.get("scale", 1.0))}})
+        if not ok:
+            ls.status[0] = L.NO_DESIGN
+            ls.fail_t[0] = t
+            ls.fail_idx[0] = s
+            ls.pending[0] = -1
 
     # -- what a user reads -------------------------------------------------------------
     @property
@@ -521,7 +616,9 @@ class Simulator:
                          log=log, channels=self.channels, raw_metrics=ls.acc.copy(),
                          clip_count=ls.clip.copy(), report=self.report, wall_time_s=self.wall_time_s,
                          steps=int(ls.k[0]), compile_time_s=self.compile_time_s, partial=status == L.RUNNING,
-                         extra={"wind_spec": self.prepared.wind_spec.to_dict()}, start=self.prepared.start)
+                         extra={"wind_spec": self.prepared.wind_spec.to_dict(),
+                                "reconfigurations": list(self.reconfigurations)}, start=self.prepared.start,
+                         foreknowledge=list(self.prepared.foreknowledge))
 
 
 class BatchSimulator:
@@ -550,7 +647,14 @@ class BatchSimulator:
         ext = rotor_commands is not None
         if ext:
             self._u_ext[:] = np.asarray(rotor_commands, dtype=float).reshape(self._u_ext.shape)
-        self._advance(self._list, int(n_steps), self._u_ext, bool(ext))
+        n = int(n_steps)
+        k0 = [s.steps for s in self.sims]
+        self._advance(self._list, n, self._u_ext, bool(ext))
+        for i, s in enumerate(self.sims):  # a vehicle paused on a set to install: finished on its own
+            ls = s.context.ls
+            if ls.pending[0] >= 0 and ls.status[0] == L.RUNNING and s.steps - k0[i] < n:
+                s._reconfigure(int(ls.pending[0]))
+                s.advance(n - (s.steps - k0[i]), self._u_ext[i] if ext else None)
 
     def __len__(self):
         return len(self.sims)

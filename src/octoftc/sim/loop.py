@@ -2,8 +2,15 @@
 
 One step of dt, in order (contracts: :mod:`octoftc.sim.contracts`, docs/architecture.md):
 
-    faults (true) -> air -> sensors -> fdi (+ mode rule) -> guidance -> controller ->
-    allocator -> actuators -> books (metrics, log) -> plant (RK4) -> envelope
+    faults (true) -> air -> sensors -> fdi -> reconfiguration (on a new report: the reported
+    set's designs and mode) -> guidance -> controller -> allocator -> actuators ->
+    books (metrics, log) -> plant (RK4) -> envelope
+
+The reconfiguration stage sees only the report. When the report's version changes it looks the
+reported set up in the per-set table (:class:`ReconfigParams`); a set whose designs are not yet
+installed pauses the loop (``LoopState.pending``: the step is finished after the engine has
+installed them from the design table, :mod:`.design_table`), so what is flown never depends on
+when, or whether, a design was made before the flight.
 
 :func:`advance` flies ``n_steps`` steps of every context in a :class:`ContextLists` (one
 for a :class:`~octoftc.sim.engine.Simulator`, many for a batch) and returns the steps flown.
@@ -28,10 +35,12 @@ from ..plant.dynamics import PlantParams, RK4Work, dcm_body_from_earth, motor_la
 from ..scenarios.trajectory import TrajParams, reference
 from . import records as R
 from .contracts import ControllerOutput, Measured, Report
+from .design_table import set_index_kernel
 from .registry import allocator_step, controller_step, fdi_step
 
-#: Exit status of a run (LoopState.status).
-RUNNING, DONE, NON_FINITE, TILT, POSITION = -1, 0, 1, 2, 3
+#: Exit status of a run (LoopState.status). NO_DESIGN is set by the engine: the controller kind has
+#: no design for the reported set (fail_idx holds the set index).
+RUNNING, DONE, NON_FINITE, TILT, POSITION, NO_DESIGN = -1, 0, 1, 2, 3, 4
 FAULT_PROPELLER, FAULT_MOTOR = 0, 1
 FAULT_KINDS = ("propeller", "motor")
 
@@ -61,6 +70,21 @@ class TelemetryParams(NamedTuple):
     delay: int
 
 
+class ReconfigParams(NamedTuple):
+    """The per-set table of the reconfiguration stage, indexed by the healthy-set index
+    (:func:`octoftc.sim.design_table.set_index`; 2^n entries, or 1 when ``enabled`` is False).
+
+    enabled : the loop consults the table (a kind follows the report, or modes.select = "trim")
+    known : (2^n,) int64, 1 once the set's designs and mode are installed (written by the engine
+        while the loop is paused; the loop only reads it)
+    mode : (2^n,) int64, the set's trim-aware mode, or -1: the rank rule (D8)
+    """
+
+    enabled: bool
+    known: np.ndarray
+    mode: np.ndarray
+
+
 class LoopParams(NamedTuple):
     P: PlantParams
     T: TrajParams
@@ -79,6 +103,7 @@ class LoopParams(NamedTuple):
     t_after: float  # s: metrics "after the climb"
     t_half: float  # s: second-half window
     log_every: int
+    rc: ReconfigParams
 
 
 class LoopState(NamedTuple):
@@ -115,6 +140,7 @@ class LoopState(NamedTuple):
     clip: np.ndarray  # (n,) int64
     log: np.ndarray  # (N, C): rows [0, i_log) written, the rest never read (np.empty)
     i_log: np.ndarray  # (1,) int64
+    pending: np.ndarray  # (1,) int64: the set index the loop paused on (its step resumes after the fdi), or -1
 
 
 class Context(NamedTuple):
@@ -231,7 +257,9 @@ def advance_one(h, m, n_steps, u_ext, external):
     rep_w_hat = report.w_hat
     rep_version = report.version
     rep_mode = report.mode
-    rep_hint = report.mode_hint
+    rep_design = report.design
+    rc = lp.rc
+    pending = S.pending
     rep_axis = report.axis
     y6 = S.y6
     wind_b = S.wind_b
@@ -267,41 +295,55 @@ def advance_one(h, m, n_steps, u_ext, external):
     diag = cout.diag
     att_d = cout.att_d
     flown = 0
+    resume = pending[0] >= 0  # the first step resumes after its fdi stage (its designs now installed)
     for _ in range(n_steps):
         k = k_arr[0]
         t = k * dt
         flown += 1
+        if resume:
+            resume = False
+        else:
+            # --- faults: the true effectiveness at t
+            true_effectiveness(t, F, w_true)
 
-        # --- faults: the true effectiveness at t
-        true_effectiveness(t, F, w_true)
+            # --- air: Dryden gusts (turbulence frame = earth axes) rotated into body axes
+            if lp.wind_on:
+                dcm_body_from_earth(x[0], x[1], x[2], Rt)
+                dryden_step(xw, D, rng_wind, wbuf, y6)
+                for i in range(3):
+                    wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
+                    wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
 
-        # --- air: Dryden gusts (turbulence frame = earth axes) rotated into body axes
-        if lp.wind_on:
-            dcm_body_from_earth(x[0], x[1], x[2], Rt)
-            dryden_step(xw, D, rng_wind, wbuf, y6)
-            for i in range(3):
-                wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
-                wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
-
-        # --- sensors (D4): the flight controller sees x + noise; ESC telemetry (optional)
-        for j in range(12):
-            xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
-        if tp.enabled:
-            buf = telem_buf
-            d = buf.shape[0]
-            if k % tp.every == 0:
-                slot = (k // tp.every) % d
-                for i in range(n):
-                    buf[slot, i] = speed_act[i] + (tp.sigma_rpm * rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0)
-                old = (k // tp.every - tp.delay) % d
-                if k // tp.every >= tp.delay:
+            # --- sensors (D4): the flight controller sees x + noise; ESC telemetry (optional)
+            for j in range(12):
+                xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
+            if tp.enabled:
+                buf = telem_buf
+                d = buf.shape[0]
+                if k % tp.every == 0:
+                    slot = (k // tp.every) % d
                     for i in range(n):
-                        rotor_rpm[i] = buf[old, i]
+                        buf[slot, i] = speed_act[i] + (tp.sigma_rpm * rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0)
+                    old = (k // tp.every - tp.delay) % d
+                    if k // tp.every >= tp.delay:
+                        for i in range(n):
+                            rotor_rpm[i] = buf[old, i]
 
-        # --- fdi: the report, then the mode rule (D8, D9) when the report changed
-        fdi_step(fp, fs, t, dt, meas, u_last, report)
+            # --- fdi: the report from the measurements and the commands sent
+            fdi_step(fp, fs, t, dt, meas, u_last, report)
+
+        # --- reconfiguration: on a new report, the reported set's designs and mode (D8, D9)
         if rep_version[0] != mode_version[0]:
-            rep_mode[0] = decide_mode(B, rep_w, P.Ixx, P.Iyy, lp.pair_axis, rep_hint[0], rep_axis)
+            hint = -1
+            if rc.enabled:
+                s_rep = set_index_kernel(rep_w)
+                if rc.known[s_rep] == 0:  # not installed: pause; the engine installs it, the step resumes here
+                    pending[0] = s_rep
+                    return flown - 1
+                pending[0] = -1
+                rep_design[0] = s_rep
+                hint = rc.mode[s_rep]
+            rep_mode[0] = decide_mode(B, rep_w, P.Ixx, P.Iyy, lp.pair_axis, hint, rep_axis)
             mode_version[0] = rep_version[0]
         mode = rep_mode[0]
 

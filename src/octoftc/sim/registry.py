@@ -72,6 +72,15 @@ def diag_names(kind: str) -> tuple:
     return getattr(kind_module("controller", kind), "DIAG_NAMES", DIAG_NAMES_DEFAULT)
 
 
+def default_allocation(controller_kind: str) -> str | None:
+    """The allocator kind a controller kind pairs with when a scenario names none (hook
+    ``DEFAULT_ALLOCATION`` of its module; None: the scenario default, ``joint``). Unknown kinds: None
+    (the controller table's own check names them)."""
+    if controller_kind not in CONTROLLERS:
+        return None
+    return getattr(kind_module("controller", controller_kind), "DEFAULT_ALLOCATION", None)
+
+
 def kind_config_class(stage: str, kind: str):
     """The pydantic Config of a kind (modules with several kinds name theirs ``<Kind>Config``)."""
     mod = kind_module(stage, kind)

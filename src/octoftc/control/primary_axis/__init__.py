@@ -124,27 +124,43 @@ class Config(StageConfig):
 
 
 class Params(NamedTuple):
+    """A table of designs, one slot per fault set (leading axis S of every per-set field).
+
+    ``fixed`` >= 0: the kernel flies that slot always (a design named for one set: ``build_for``,
+    ``controller.effectiveness``; S = 1). ``fixed`` = -1: it flies the slot of the reported set,
+    ``report.design[0]`` (the healthy-set index the loop's reconfiguration stage writes; S = 2^n),
+    filled in flight by :func:`install_set` from the design table (:mod:`octoftc.sim.design_table`).
+    """
+
     mass: float  # kg
     g: float  # m/s^2
-    K: np.ndarray  # (G, 2, 5) gains on the schedule, state (p, q, nu_x, nu_y, r) (zero row/col unused)
-    E: np.ndarray  # (G, 2, 2) (L, M) per input at each schedule point (zero column when only one)
-    s_bar: np.ndarray  # (G, 5) (p_bar, q_bar, n_x, n_y, r_bar) on the schedule; row G-1 = the relaxed hover
-    LM_bar: np.ndarray  # (G, 2) trim moments [N m]
-    r_bar: float  # equilibrium yaw rate [rad/s]; schedule variable sigma = clip(r / r_bar, 0, 1)
-    vb_bar: np.ndarray  # (3,) the equilibrium's orbit velocity in body axes [m/s] (removed, x sigma)
-    kp: float
-    kd: float
-    ki: float
     int_max: float
     a_h_max: float  # m/s^2
     nu_z_max: float  # -cos(axis_error_max)
-    w_design: np.ndarray  # (n,) the fault set of the design
-    w_alloc: np.ndarray  # (n,) the effectiveness the allocator must use (= w_design unless rotors = "trim")
-    spin_up: bool  # True: sigma = clip(r / r_bar, 0, 1) (the spin-up schedule); False: sigma = 1 (hover design)
-    single: bool  # True: the single-rotor design (thrust input, Kt, col); K, E and the thrust from n_z unused
-    Kt: np.ndarray  # (8,) single-rotor gain on (p, q, nu_x, nu_y, r, w_up, h_up, int h_up) [N per unit]
-    col: np.ndarray  # (3,) single-rotor (F_z, L, M) per N of F_z [-, m, m]
-    Fz_bar: float  # single-rotor hover thrust [N] (< 0: up)
+    fixed: int  # the slot flown always (>= 0), or -1: the reported set's slot
+    ready: np.ndarray  # (S,) int64: 1 = designed, -1 = no design exists for the set, 0 = not yet installed
+    K: np.ndarray  # (S, G, 2, 5) gains on the schedule, state (p, q, nu_x, nu_y, r) (zero row/col unused)
+    E: np.ndarray  # (S, G, 2, 2) (L, M) per input at each schedule point (zero column when only one)
+    s_bar: np.ndarray  # (S, G, 5) (p_bar, q_bar, n_x, n_y, r_bar) on the schedule; row G-1 = the relaxed hover
+    LM_bar: np.ndarray  # (S, G, 2) trim moments [N m]
+    r_bar: np.ndarray  # (S,) equilibrium yaw rate [rad/s]; schedule variable sigma = clip(r / r_bar, 0, 1)
+    vb_bar: np.ndarray  # (S, 3) the equilibrium's orbit velocity in body axes [m/s] (removed, x sigma)
+    kp: np.ndarray  # (S,) position gains after the set's position scale [1/s^2]
+    kd: np.ndarray  # (S,) [1/s]
+    ki: np.ndarray  # (S,) [1/s^3]
+    w_design: np.ndarray  # (S, n) the fault set of the design
+    w_alloc: np.ndarray  # (S, n) the effectiveness the allocator must use (= w_design unless rotors = "trim")
+    spin_up: np.ndarray  # (S,) bool: sigma = clip(r / r_bar, 0, 1) (the spin-up schedule); else sigma = 1
+    single: np.ndarray  # (S,) bool: the single-rotor design (thrust input, Kt, col); K, E and the thrust from n_z unused
+    Kt: np.ndarray  # (S, 8) single-rotor gain on (p, q, nu_x, nu_y, r, w_up, h_up, int h_up) [N per unit]
+    col: np.ndarray  # (S, 3) single-rotor (F_z, L, M) per N of F_z [-, m, m]
+    Fz_bar: np.ndarray  # (S,) single-rotor hover thrust [N] (< 0: up)
+    scale: np.ndarray  # (S,) the position scale of the slot's gains (recorded; already in kp, kd, ki)
+
+
+#: The per-set fields of :class:`Params` (leading axis S), in :func:`set_design`'s dict.
+SET_FIELDS = ("K", "E", "s_bar", "LM_bar", "r_bar", "vb_bar", "kp", "kd", "ki", "w_design", "w_alloc", "spin_up",
+              "single", "Kt", "col", "Fz_bar", "scale")
 
 
 class State(NamedTuple):
@@ -155,14 +171,24 @@ class State(NamedTuple):
 
 
 def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> Params:
-    """Params for fault set ``effectiveness`` (n,): the relaxed hover and LQR of :mod:`.design`.
+    """Params of one design, named for fault set ``effectiveness`` (n,) (``config.effectiveness``,
+    when given, takes precedence): a table of one slot, flown whatever the report says. A
+    study of a known set (docs/spinning.md); in-flight designs come from :func:`set_design`.
+    ``position_scale = "auto"`` is taken as 1 here (the engine resolves it first).
+    DesignError if the set has no relaxed hover."""
+    w_true = design_set(config, vehicle, effectiveness)
+    ps = 1.0 if config.position_scale == "auto" else float(config.position_scale)
+    return _table(config, vehicle, [design_slot(config, vehicle, w_true, ps)], fixed=0)
 
-    The engine (:func:`octoftc.sim.engine.prepare`) calls this with the set the run's FDI will
-    report; ``config.effectiveness``, when given, takes precedence."""
+
+def design_slot(config: Config, vehicle: Vehicle, w_true, position_scale: float) -> dict:
+    """The per-set fields (:data:`SET_FIELDS`) of the design for fault set ``w_true`` (n,): the
+    relaxed hover and LQR of :mod:`.design` on the spin schedule, position gains at
+    ``position_scale``. DesignError if the set has no relaxed hover."""
     from ...plant.geometry import effectiveness_matrix
     from .design import lqr_about, moment_directions, spin_schedule
 
-    w_true = design_set(config, vehicle, effectiveness)
+    w_true = np.asarray(w_true, dtype=float)
     w = rotor_subset(config, vehicle, w_true)
     Bm = effectiveness_matrix(vehicle)
     spin_up = scheduled_spin_up(config, vehicle, w)
@@ -201,15 +227,71 @@ def build_for(config: Config, vehicle: Vehicle, dt: float, B, effectiveness) -> 
         m = Kprev.shape[0]
         K[j, :m, :ns] = Kprev
         E[j, :, :m] = Eprev
-    ps = 1.0 if config.position_scale == "auto" else float(config.position_scale)
-    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), K, E, sb, LM, float(h.body_rate[2]),
-                  np.asarray(h.body_velocity, dtype=float).copy(),
-                  float(config.pos_kp * ps ** 2), float(config.pos_kd * ps), float(config.pos_ki * ps ** 3),
-                  float(config.int_max_m_s),
+    ps = float(position_scale)
+    return {"K": K, "E": E, "s_bar": sb, "LM_bar": LM, "r_bar": float(h.body_rate[2]),
+            "vb_bar": np.asarray(h.body_velocity, dtype=float).copy(),
+            "kp": float(config.pos_kp * ps ** 2), "kd": float(config.pos_kd * ps), "ki": float(config.pos_ki * ps ** 3),
+            "w_design": w_true.copy(), "w_alloc": w.copy(), "spin_up": bool(spin_up), "single": bool(single),
+            "Kt": des.K[0].copy() if single else np.zeros(8), "col": des.col.copy() if single else np.zeros(3),
+            "Fz_bar": float(h.wrench[0]) if single else 0.0, "scale": ps}
+
+
+def _table(config: Config, vehicle: Vehicle, slots: list, fixed: int, size: int | None = None) -> Params:
+    """A Params table of ``size`` slots (default: len(slots)), slot j filled from ``slots[j]`` (a
+    :func:`design_slot` dict, ready) where given; the rest empty (ready 0)."""
+    n = vehicle.n_rotors
+    G = config.schedule_points
+    S = len(slots) if size is None else size
+    z = np.zeros
+    shapes = {"K": (G, 2, 5), "E": (G, 2, 2), "s_bar": (G, 5), "LM_bar": (G, 2), "r_bar": (), "vb_bar": (3,),
+              "kp": (), "kd": (), "ki": (), "w_design": (n,), "w_alloc": (n,), "spin_up": (), "single": (),
+              "Kt": (8,), "col": (3,), "Fz_bar": (), "scale": ()}
+    arr = {f: z((S, *shapes[f]), dtype=np.bool_ if f in ("spin_up", "single") else float) for f in SET_FIELDS}
+    ready = z(S, np.int64)
+    for j, d in enumerate(slots):
+        for f in SET_FIELDS:
+            arr[f][j] = d[f]
+        ready[j] = 1
+    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), float(config.int_max_m_s),
                   float(vehicle.gravity_mps2 * math.tan(math.radians(config.tilt_cmd_max_deg))),
-                  -math.cos(math.radians(config.axis_error_max_deg)), w_true.copy(), w.copy(), bool(spin_up),
-                  single, des.K[0].copy() if single else np.zeros(8),
-                  des.col.copy() if single else np.zeros(3), float(h.wrench[0]) if single else 0.0)
+                  -math.cos(math.radians(config.axis_error_max_deg)), int(fixed), ready, **arr)
+
+
+def in_flight_table(config: Config, vehicle: Vehicle) -> Params:
+    """Params with one empty slot per healthy-set index (2^n, :func:`octoftc.sim.design_table.set_index`),
+    flown from the reported set's slot (``fixed`` = -1); the slots are filled in flight by
+    :func:`install_set` as sets are reported."""
+    return _table(config, vehicle, [], fixed=-1, size=2 ** vehicle.n_rotors)
+
+
+def set_design(config: Config, ctx, w) -> dict | None:
+    """Hook of the design table (:mod:`octoftc.sim.design_table`): the design for reported set ``w``
+    (n,) as arrays (:func:`design_slot`), or None when the set has no relaxed hover. With
+    ``position_scale = "auto"`` the scale is the first whose coupled loop is stable
+    (``ctx.position_scale``, :func:`octoftc.sim.coupled.choose_position_scale`)."""
+    cfg = config.model_copy(update={"effectiveness": None})
+    try:
+        slot = design_slot(cfg, ctx.vehicle, w, 1.0)
+    except DesignError:
+        return None
+    if config.position_scale == "auto":
+        scale = ctx.position_scale(cfg, w)
+        if scale != 1.0:
+            slot = design_slot(cfg, ctx.vehicle, w, scale)
+    elif float(config.position_scale) != 1.0:
+        slot = design_slot(cfg, ctx.vehicle, w, float(config.position_scale))
+    return slot
+
+
+def install_set(params: Params, s: int, data: dict | None) -> None:
+    """Write the design ``data`` (:func:`set_design`; None: no design) into slot ``s`` of an in-flight
+    table (in place: the compiled loop reads the same arrays)."""
+    if data is None:
+        params.ready[s] = -1
+        return
+    for f in SET_FIELDS:
+        getattr(params, f)[s] = data[f]
+    params.ready[s] = 1
 
 
 def scheduled_spin_up(config: Config, vehicle: Vehicle, w) -> bool:
@@ -339,12 +421,41 @@ def _n_inputs(vehicle: Vehicle, w) -> int:
 
 
 def build(config: Config, vehicle: Vehicle, dt: float, B) -> Params:
-    """Contract entry point: the design for ``config.effectiveness``."""
+    """Contract entry point: the design named by ``config.effectiveness`` (a study of a known set),
+    else a table filled in flight from the reported sets (:func:`in_flight_table`)."""
     if config.effectiveness is None:
-        raise ConfigError("controller kind primary-axis needs the fault set it is designed for: set "
-                          "controller.effectiveness (or call build_for with the reported set)",
-                          field="controller.effectiveness", value=None)
+        return in_flight_table(config, vehicle)
     return build_for(config, vehicle, dt, B, config.effectiveness)
+
+
+#: Hook: the kind designs per reported set (the engine fills :func:`install_set` from
+#: :func:`set_design` through the design table) when its Params follow the report.
+def follows_report(params: Params) -> bool:
+    return params.fixed < 0
+
+
+#: Hook: a reported set without a design ends the run (status NO_DESIGN): this kind has no other
+#: controller to fly it with.
+NEEDS_DESIGN = True
+
+
+def resolve(config: Config, position_scale) -> Config:
+    """Hook, before the flight: a design named for one set (``effectiveness``) with
+    ``position_scale = "auto"`` gets the number ``position_scale(config, w)`` chooses (recorded in the
+    resolved scenario). In-flight designs keep "auto": each set's scale is chosen with its design."""
+    if config.effectiveness is None or config.position_scale != "auto":
+        return config
+    return config.model_copy(update={"position_scale": float(position_scale(config, config.effectiveness))})
+
+
+def hover_config(config: Config) -> Config:
+    """Hook: the Config whose operating point a relaxed-hover start uses."""
+    return config
+
+
+def named_sets(config: Config) -> list:
+    """Hook: the fields of ``config`` that name a fault set before the flight."""
+    return ["controller.effectiveness"] if config.effectiveness is not None else []
 
 
 def _check_set(w: np.ndarray, vehicle: Vehicle) -> np.ndarray:
@@ -352,15 +463,6 @@ def _check_set(w: np.ndarray, vehicle: Vehicle) -> np.ndarray:
         raise ConfigError(f"field 'controller.effectiveness' = {w.tolist()!r}: must list {vehicle.n_rotors} values "
                           "in [0, 1] (one per rotor)", field="controller.effectiveness", value=w.tolist())
     return w
-
-
-def inactive_params(vehicle: Vehicle) -> Params:
-    """A Params record of the right shapes with zero gains, for a composite kind (``auto``) whose
-    flag says it is never flown (no design exists for the set)."""
-    n = vehicle.n_rotors
-    z = np.zeros
-    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), z((2, 2, 5)), z((2, 2, 2)), z((2, 5)),
-                  z((2, 2)), 0.0, z(3), 0.0, 0.0, 0.0, 1.0, 0.0, -0.5, z(n), z(n), True, False, z(8), z(3), 0.0)
 
 
 def init_state(params: Params) -> State:
@@ -415,6 +517,15 @@ def step(params, state, t, dt, meas, ref, report, out):
     """One control step (module docstring). ``meas.x`` is the measured 12-state, ``ref`` the
     guidance vector (p_d, v_d, a_d NED, psi_d, psi-dot_d); writes ``out`` (ControllerOutput)."""
     x = meas.x
+    # the design flown: the named one, or the reported set's (the loop's reconfiguration stage
+    # installs it before the report reaches the controller)
+    j_s = params.fixed if params.fixed >= 0 else report.design[0]
+    r_bar = params.r_bar[j_s]
+    vb_bar = params.vb_bar[j_s]
+    kp = params.kp[j_s]
+    kd = params.kd[j_s]
+    ki = params.ki[j_s]
+    single = params.single[j_s]
     # R (body <- earth), eq. (5) with E1: the plant's one function
     R = state.R
     dcm_body_from_earth(x[0], x[1], x[2], R)
@@ -422,8 +533,8 @@ def step(params, state, t, dt, meas, ref, report, out):
     r10, r11, r12 = R[1, 0], R[1, 1], R[1, 2]
     r20, r21, r22 = R[2, 0], R[2, 1], R[2, 2]
     # spin schedule: sigma = r / r_bar in [0, 1], linear between the G designs
-    G = params.s_bar.shape[0]
-    sg = x[8] / params.r_bar if (params.spin_up and params.r_bar != 0.0) else 1.0
+    G = params.s_bar.shape[1]
+    sg = x[8] / r_bar if (params.spin_up[j_s] and r_bar != 0.0) else 1.0
     if sg < 0.0:
         sg = 0.0
     elif sg > 1.0:
@@ -436,9 +547,9 @@ def step(params, state, t, dt, meas, ref, report, out):
     c0 = 1.0 - c1
     # body velocity less the equilibrium's orbit (a body-fixed velocity at the spin rate, which the
     # position loop must not fight)
-    Ub = x[3] - sg * params.vb_bar[0]
-    Vb = x[4] - sg * params.vb_bar[1]
-    Wb = x[5] - sg * params.vb_bar[2]
+    Ub = x[3] - sg * vb_bar[0]
+    Vb = x[4] - sg * vb_bar[1]
+    Wb = x[5] - sg * vb_bar[2]
     vn = r00 * Ub + r10 * Vb + r20 * Wb
     ve = r01 * Ub + r11 * Vb + r21 * Wb
     vd = r02 * Ub + r12 * Vb + r22 * Wb
@@ -446,10 +557,10 @@ def step(params, state, t, dt, meas, ref, report, out):
     ey = ref[1] - x[10]
     ez = ref[2] - x[11]
     xi = state.xi
-    ax = ref[6] + params.kp * ex + params.kd * (ref[3] - vn) + params.ki * xi[0]
-    ay = ref[7] + params.kp * ey + params.kd * (ref[4] - ve) + params.ki * xi[1]
-    az = ref[8] + params.kp * ez + params.kd * (ref[5] - vd) + params.ki * xi[2]
-    if params.single:
+    ax = ref[6] + kp * ex + kd * (ref[3] - vn) + ki * xi[0]
+    ay = ref[7] + kp * ey + kd * (ref[4] - ve) + ki * xi[1]
+    az = ref[8] + kp * ez + kd * (ref[5] - vd) + ki * xi[2]
+    if single:
         az = ref[8]  # the single-rotor LQR holds the height itself (states w_up, h_up, int h_up)
     ah = math.sqrt(ax * ax + ay * ay)
     if ah > params.a_h_max:
@@ -470,9 +581,9 @@ def step(params, state, t, dt, meas, ref, report, out):
     nux = r00 * nd[0] + r01 * nd[1] + r02 * nd[2]
     nuy = r10 * nd[0] + r11 * nd[1] + r12 * nd[2]
     nuz = r20 * nd[0] + r21 * nd[1] + r22 * nd[2]
-    sb = params.s_bar
-    K = params.K
-    LMb = params.LM_bar
+    sb = params.s_bar[j_s]
+    K = params.K[j_s]
+    LMb = params.LM_bar[j_s]
     e = state.e
     e[0] = x[6] - (c0 * sb[j0, 0] + c1 * sb[j0 + 1, 0])
     e[1] = x[7] - (c0 * sb[j0, 1] + c1 * sb[j0 + 1, 1])
@@ -481,7 +592,7 @@ def step(params, state, t, dt, meas, ref, report, out):
     e[2] = nux - nbx
     e[3] = nuy - nby
     e[4] = x[8] - (c0 * sb[j0, 4] + c1 * sb[j0 + 1, 4])
-    E = params.E
+    E = params.E[j_s]
     Lm = c0 * LMb[j0, 0] + c1 * LMb[j0 + 1, 0]
     Mm = c0 * LMb[j0, 1] + c1 * LMb[j0 + 1, 1]
     for jj in range(2):
@@ -494,14 +605,14 @@ def step(params, state, t, dt, meas, ref, report, out):
             v1 -= K[jg, 1, i] * e[i]
         Lm += cj * (E[jg, 0, 0] * v0 + E[jg, 0, 1] * v1)
         Mm += cj * (E[jg, 1, 0] * v0 + E[jg, 1, 1] * v1)
-    if params.single:
+    if single:
         # one rotor: v = -Kt s on (p, q, nu_x, nu_y, r, w_up, h_up, int h_up); the wrench is its column
-        Kt = params.Kt
+        Kt = params.Kt[j_s]
         v = -(Kt[0] * e[0] + Kt[1] * e[1] + Kt[2] * e[2] + Kt[3] * e[3] + Kt[4] * e[4]
               + Kt[5] * (ref[5] - vd) + Kt[6] * ez + Kt[7] * xi[2])
-        Fz = params.Fz_bar * fn / params.g + v
-        Lm = Fz * params.col[1]
-        Mm = Fz * params.col[2]
+        Fz = params.Fz_bar[j_s] * fn / params.g + v
+        Lm = Fz * params.col[j_s, 1]
+        Mm = Fz * params.col[j_s, 2]
     else:
         nz_t = nuz if nuz < params.nu_z_max else params.nu_z_max
         Fz = params.mass * fn / nz_t
