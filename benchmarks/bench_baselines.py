@@ -45,7 +45,7 @@ def _loop_plant(x, n, dt, P, u, w, sigma, rng, xm):
     work = (np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(5))
     xn = np.zeros(12)
     wind = np.zeros(6)
-    for k in range(n):
+    for _ in range(n):
         h._sense(x, sigma, rng, xm)
         rk4_step(x, u, w, wind, P, dt, work, xn)
         for j in range(12):

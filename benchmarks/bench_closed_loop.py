@@ -133,7 +133,7 @@ def main() -> None:
                        capture_output=True)
     try:
         rounds = 2
-        for r in range(rounds):
+        for _ in range(rounds):
             cur = case1_in(None, args.repeats)
             for k, v in cur.items():
                 res[f"case1 {k} [us/step]"] = min(v, res.get(f"case1 {k} [us/step]", 1e9))

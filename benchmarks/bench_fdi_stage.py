@@ -129,7 +129,8 @@ def main():
         print(f"{label:15s} {ns:7.1f} ns/call   increfs in the loop body: {loop_increfs(drive)}")
         if kind == "kalman" and a.update and measurement_update is not None:
             c.fs.H[:, :] = c.fp.front.B * 1e7  # the regressor of the commands above
-            print(f"{'  its update':15s} {_best(drive_update, c, a.calls):7.1f} ns/call (4 sequential scalar updates of the 8x8 P)")
+            print(f"{'  its update':15s} {_best(drive_update, c, a.calls):7.1f} ns/call (4 sequential scalar updates "
+                  f"of the 8x8 P)")
 
 
 if __name__ == "__main__":

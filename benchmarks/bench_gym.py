@@ -137,7 +137,7 @@ def main():
     from octoftc.sim.engine import Simulator
 
     t0 = time.perf_counter()
-    for i in range(20):
+    for _ in range(20):
         Simulator(env.episode_scenario())
     print(f"for comparison, a new Simulator per episode: {1e6 * (time.perf_counter() - t0) / 20:.0f} us")
 

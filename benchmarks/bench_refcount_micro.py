@@ -11,7 +11,9 @@ few of them in loops and calls one small kernel. Variants, each called 2e6 times
 
 Usage: python benchmarks/bench_refcount_micro.py   (ns per call, best of 5; docs/architecture.md)
 """
-import numba, numpy as np, time
+import numba
+import numpy as np
+import time
 from typing import NamedTuple
 class T(NamedTuple):
     a: np.ndarray; b: np.ndarray; c: np.ndarray; d: np.ndarray; e: np.ndarray
@@ -71,27 +73,27 @@ def callee_flat_inl(buf, t):
         buf[17+k] = buf[20+k] + buf[23+k]
 @numba.njit
 def d_tuple(S, n):
-    for s in range(n):
+    for _ in range(n):
         callee_tuple(S, 1e-3)
         if S.a[0] > 1e300: break
 @numba.njit
 def d_inl(S, n):
-    for s in range(n):
+    for _ in range(n):
         callee_inl(S, 1e-3)
         if S.a[0] > 1e300: break
 @numba.njit
 def d_inlb(S, n):
-    for s in range(n):
+    for _ in range(n):
         callee_inl_bound(S, 1e-3)
         if S.a[0] > 1e300: break
 @numba.njit
 def d_flat(buf, n):
-    for s in range(n):
+    for _ in range(n):
         callee_flat(buf, 1e-3)
         if buf[0] > 1e300: break
 @numba.njit
 def d_flati(buf, n):
-    for s in range(n):
+    for _ in range(n):
         callee_flat_inl(buf, 1e-3)
         if buf[0] > 1e300: break
 S = T(*(np.zeros(3) for _ in range(10)))

@@ -165,7 +165,8 @@ def main() -> None:
                 print(f"{stage:10s} {kind:14s} not measured on Case 1: {type(exc).__name__}: {str(exc)[:80]}")
                 continue
             rows.append(r)
-            print(f"{stage:10s} {kind:14s} {r['ns_per_call']:8.1f} ns/call   {r['increfs_per_call']:4d} NRT_incref sites per call")
+            print(f"{stage:10s} {kind:14s} {r['ns_per_call']:8.1f} ns/call   {r['increfs_per_call']:4d} NRT_incref "
+                  f"sites per call")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)

@@ -123,7 +123,7 @@ def main() -> None:
         rows = []
         for k in range(args.repeats):
             for w in (1, 2):
-                rows.append(measured(lambda: throughput(spec, w, tmp), args.max_foreign, args.max_tries))
+                rows.append(measured(lambda w=w: throughput(spec, w, tmp), args.max_foreign, args.max_tries))
                 r = rows[-1]
                 print(f"[{k + 1}/{args.repeats}] {w} worker(s): {r['steps'] / 1e6:.2f} M run-steps in "
                       f"{r['flying_s']:.2f} s flying (+{r['startup_s']:.2f} s start-up) = "

@@ -8,8 +8,8 @@ oracle differ.
 Usage: .venv/bin/python benchmarks/eval_fdi_sets.py --kinds oracle,kalman [--simultaneous] [--seed S] [--json F]
 
 A kind ``KIND:FIELD=VALUE[:FIELD=VALUE]`` sets fields of its ``[fdi]`` table (e.g.
-``kalman:update_every=4``). A kind ``oracle@D`` is the oracle told D seconds after each onset (e.g. ``oracle@0.013``, the
-detectors' typical delay): the reference a detector with that delay could reach at best.
+``kalman:update_every=4``). A kind ``oracle@D`` is the oracle told D seconds after each onset (e.g.
+``oracle@0.013``, the detectors' typical delay): the reference a detector with that delay could reach at best.
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ import sys
 def main():
     for p in sys.argv[1:]:
         d = json.load(open(p))
-        print(f"\n`{p}`: detector `{d['detector']}`, telemetry {d['telemetry']}, oracle delay {d['oracle_delay_s']:g} s\n")
+        print(f"\n`{p}`: detector `{d['detector']}`, telemetry {d['telemetry']}, oracle delay {d['oracle_delay_s']:g} "
+              f"s\n")
         print("| wind / final w | runs | missed | isolated correctly | delay median [ms] | delay max [ms] "
               "| <= 100 ms | <= 500 ms | w_hat RMS 1-5 s median / max | false alarms in these runs |")
         print("|---|---|---|---|---|---|---|---|---|---|")

@@ -13,8 +13,8 @@ For every set:
 * **margins** at the level hover: the largest roll / pitch moment (both signs, the least of the
   four; yaw free) and yaw moment (the least of both signs; roll and pitch at 0) that the healthy
   rotors can add while still holding F_z = -m g within [0, Omega_max^2] (a linear programme per
-  direction, :func:`octoftc.plant.geometry.moment_margins`). 0 means the hover sits on the boundary of the attainable set in
-  that direction: the controller cannot push that way at all.
+  direction, :func:`octoftc.plant.geometry.moment_margins`). 0 means the hover sits on the boundary of the
+  attainable set in that direction: the controller cannot push that way at all.
 * **orbits**: the permutations of the rotors that map the vehicle onto itself
   (:func:`symmetry_orbits`). ``trim`` allows any rotation or mirror of (L, M) and a sign of N: the level
   trims of the sets in one orbit are the same rotor speeds, permuted. ``dyn`` also keeps the inertia and
@@ -117,21 +117,22 @@ def main(argv=None) -> None:
             ms = [fly(a.vehicle, w, c.hover_class, s) for s in range(1, a.seeds + 1)] if ctrl != "-" else []
             done = sum(m["completed"] for m in ms)
             fails = [m["failure"] for m in ms if not m["completed"]]
-            f = lambda key: (max(m[key] for m in ms if m["completed"]) if done else math.nan)  # noqa: E731
-            comp = f"{done}/{len(ms)}" + (f" (first: {fails[0]['reason']} at {fails[0]['time_s']:.2f} s)" if fails else "")
+            f = lambda key, ms=ms, done=done: (max(m[key] for m in ms if m["completed"]) if done else math.nan)
+            first = f" (first: {fails[0]['reason']} at {fails[0]['time_s']:.2f} s)" if fails else ""
+            comp = f"{done}/{len(ms)}" + first
             if fails:
                 failed.append((lost, w))
             print(f"| {','.join(map(str, lost))} | {mask} | {orbit_label(lost, trim_g)} / {orbit_label(lost, dyn_g)} | "
                   f"{c.hover_class} | {c.relaxed_spin_dps:+.1f} | {c.relaxed_tilt_deg:.2f} | {trim} | "
-                  f"{round(m_lm, 3) + 0.0:.3f}, {round(m_n, 3) + 0.0:.3f} | {rh} | {ctrl} | {comp} | {f('position_rms_error_m'):.3f} | "
-                  f"{f('tilt_rms_deg'):.2f} |", flush=True)
+                  f"{round(m_lm, 3) + 0.0:.3f}, {round(m_n, 3) + 0.0:.3f} | {rh} | {ctrl} | {comp} | "
+                  f"{f('position_rms_error_m'):.3f} | {f('tilt_rms_deg'):.2f} |", flush=True)
     print(f"\n{time.perf_counter() - t0:.0f} s; pos/tilt RMS: the worst completed seed")
     if a.harness and failed:
         from octoftc.control.primary_axis import Config
         from octoftc.control.primary_axis.harness import simulate as harness
 
-        print("\n| lost | design hover (tilt, spin) | from its equilibrium: failed at [s], pos RMS [m], tilt RMS [deg] | "
-              "from rest |")
+        print("\n| lost | design hover (tilt, spin) | from its equilibrium: failed at [s], pos RMS [m], tilt RMS [deg] "
+              "| from rest |")
         print("|---|---|---|---|")
         for lost, w in failed:
             cells = []

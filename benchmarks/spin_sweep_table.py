@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import sys
 
-import pandas as pd
 
 from octoftc.campaign.store import load_results
 
@@ -24,7 +23,7 @@ def table(folders: dict[str, str]) -> str:
     dfs = {k: load_results(v) for k, v in folders.items()}
     for c in CLASSES:
         cells, n = [], None
-        for k, df in dfs.items():
+        for df in dfs.values():
             d = df[df["hover_class"] == c]
             n = len(d)
             ok = d["completed"].astype(bool)

@@ -265,9 +265,10 @@ def _run(args, gym, torch, PPO, BaseCallback, VecNormalize, VecEnv):
                 return 2
         model = PPO.load(os.path.join(args.load, "model.zip"), device="cpu")
         if model.observation_space != vec.observation_space or model.action_space != vec.action_space:
-            print(f"train_ppo.py: error: --load = {args.load!r}: the model's spaces (obs {model.observation_space.shape}, "
-                  f"action {model.action_space.shape}) differ from the env's (obs {vec.observation_space.shape}, action "
-                  f"{vec.action_space.shape}); pass the --action-mode it was trained with", file=sys.stderr)
+            print(f"train_ppo.py: error: --load = {args.load!r}: the model's spaces (obs "
+                  f"{model.observation_space.shape}, "
+                  f"action {model.action_space.shape}) differ from the env's (obs {vec.observation_space.shape}, "
+                  f"action {vec.action_space.shape}); pass the --action-mode it was trained with", file=sys.stderr)
             return 2
         vec = VN.load(os.path.join(args.load, "vecnormalize.pkl"), vec.venv)
         trained, wall, collect = int(model.num_timesteps), None, None

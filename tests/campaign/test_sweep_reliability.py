@@ -140,7 +140,8 @@ def test_second_sweep_into_a_locked_folder_exits_2_naming_the_first(tmp_path, ca
     _scenario(b)
     out = tmp_path / "S"
     _started(out, b)
-    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom octoftc.campaign.store import ResultStore\n"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom octoftc.campaign.store import "
+                                                     "ResultStore\n"
                                f"s = ResultStore({str(out)!r}); s.lock(); print('locked', flush=True); time.sleep(60)"],
                               stdout=subprocess.PIPE, text=True)
     try:

@@ -32,7 +32,8 @@ window.__errs = [];
 window.addEventListener('error', function (e) { window.__errs.push('error: ' + e.message); });
 window.addEventListener('unhandledrejection', function (e) { window.__errs.push('rejection: ' + e.reason); });
 (function () { var ce = console.error; console.error = function () {
-  window.__errs.push('console.error: ' + Array.prototype.join.call(arguments, ' ')); ce.apply(console, arguments); }; })();
+  window.__errs.push('console.error: ' + Array.prototype.join.call(arguments, ' '));
+  ce.apply(console, arguments); }; })();
 window.addEventListener('load', function () { setTimeout(function () {
   var b = document.body;
   b.setAttribute('data-main-svg', String(document.querySelectorAll('.main-svg').length));

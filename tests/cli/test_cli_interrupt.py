@@ -1,7 +1,6 @@
 """Issue 12 item 8: Ctrl-C / SIGTERM stop a run within 1 s, exit 130, partial results marked."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

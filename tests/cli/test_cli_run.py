@@ -49,7 +49,8 @@ def test_invalid_input_exit_2(tmp_path):
 
 def test_diverged_run_exit_3(tmp_path):
     out = tmp_path / "p"
-    r = subprocess.run(OCTOFTC + ["run", "case3-printed", "--out", str(out), "--no-plots"], capture_output=True, text=True)
+    r = subprocess.run(OCTOFTC + ["run", "case3-printed", "--out", str(out), "--no-plots"], capture_output=True,
+                       text=True)
     assert r.returncode == 3
     m = json.loads((out / "metrics.json").read_text())
     assert m["completed"] is False and "tilt" in m["failure"]["reason"] and m["failure"]["time_s"] > 0

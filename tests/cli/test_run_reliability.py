@@ -3,7 +3,6 @@ clean exit 2 naming the field; write errors exit 4; metrics.json is strict JSON.
 
 import errno
 import json
-import os
 from pathlib import Path
 
 import numpy as np

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from octoftc.control.primary_axis import Config, build, build_for, init_state, reset, step
 from octoftc.control.primary_axis.design import (controllability_rank, moment_directions,
-                                                 primary_axis_linearisation, primary_axis_lqr)
+                                                 primary_axis_lqr)
 from octoftc.control.primary_axis.harness import simulate
 from octoftc.errors import ConfigError, DesignError
 from octoftc.plant.equilibria import analyse_hover
@@ -53,7 +53,7 @@ def test_single_rotor_thrust_input_design_is_controllable_and_hurwitz(vehicle, w
     the input the reduced attitude, the yaw rate and the height channel are controllable (rank 8,
     the monospinner's result) and the LQR closed loop is Hurwitz; the hover's wrench is its
     thrust times the column; the input's rate rows match a finite difference of the plant."""
-    from octoftc.control.primary_axis.design import thrust_input_linearisation, thrust_input_lqr
+    from octoftc.control.primary_axis.design import thrust_input_lqr
     from octoftc.plant.dynamics import state_derivative
 
     veh = load_vehicle(vehicle)
@@ -256,7 +256,7 @@ def test_with_thrust_headroom_keeps_the_largest_reserve_the_set_allows():
     for feasible_up_to in (0.08, 0.05, 0.031, 0.004, 0.0):  # hovers exist for u_max >= (1 - this) u_lim
         asked = []
 
-        def solve(u_max, f=feasible_up_to):
+        def solve(u_max, f=feasible_up_to, asked=asked):
             asked.append(u_max)
             if u_max < (1 - f) * u_lim * (1 - 1e-12):
                 raise DesignError("no relaxed hover", field="faults", value=None)
@@ -309,5 +309,5 @@ def test_position_scale_is_auto_or_a_number_in_0_1(bad):
         parse_scenario({"controller": {"kind": "primary-axis", "position_scale": bad}})
     assert "controller.position_scale" in str(e.value) and "(0, 1]" in str(e.value)
     for good in ("auto", 0.25, 1):
-        assert parse_scenario({"controller": {"kind": "primary-axis", "position_scale": good}}).controller.position_scale \
-            in ("auto", 0.25, 1.0)
+        sc = parse_scenario({"controller": {"kind": "primary-axis", "position_scale": good}})
+        assert sc.controller.position_scale in ("auto", 0.25, 1.0)

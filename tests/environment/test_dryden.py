@@ -170,7 +170,8 @@ def test_q_follows_w_and_r_follows_v_as_the_spec_filters(records, name):
     sp, t, y = records[name, 5e-3]
     fs = 200.0
     V, b = sp.airspeed_mps, sp.span_m
-    for rate, lin, other, T, sgn in ((4, 2, 1, 4 * b / (math.pi * V), dr.S_Q), (5, 1, 2, 3 * b / (math.pi * V), dr.S_R)):
+    for rate, lin, other, T, sgn in ((4, 2, 1, 4 * b / (math.pi * V), dr.S_Q),
+                                     (5, 1, 2, 3 * b / (math.pi * V), dr.S_R)):
         f, pxy = signal.csd(y[:, lin], y[:, rate], fs=fs, nperseg=4096)
         _, pxx = signal.welch(y[:, lin], fs=fs, nperseg=4096)
         m = (f > 0.2) & (f < 10.0)

@@ -78,7 +78,7 @@ def test_vector_equals_single_envs_bit_for_bit():
     so = np.array([e.reset(seed=11 + i)[0] for i, e in enumerate(singles)])
     np.testing.assert_array_equal(vo, so)
     rng = np.random.default_rng(0)
-    for k in range(100):
+    for k in range(100):  # noqa: B007  (k is read after the loop)
         act = np.clip(singles[0].core.initial_action() + 0.05 * rng.standard_normal((m, 8)), 0, 1).astype(np.float32)
         vo, vr, vte, vtr, _ = venv.step(act)
         res = [e.step(act[i]) for i, e in enumerate(singles)]
@@ -94,7 +94,7 @@ def test_vector_autoreset_next_step():
     venv = OctoVectorEnv(2, task="hover", fault_mode="off", max_episode_steps=5)
     venv.reset(seed=0)
     act = np.tile(venv.core.initial_action(), (2, 1)).astype(np.float32)
-    for i in range(5):
+    for _ in range(5):
         _, _, te, tr, _ = venv.step(act)
     assert tr.all() and not te.any()  # the time limit only
     obs, rew, te, tr, _ = venv.step(act)  # the reset step
@@ -123,7 +123,7 @@ def test_terminated_on_divergence_not_on_time():
     env = OctoEnv("hover", fault_mode="off")
     env.reset(seed=0)
     zero = np.zeros(8, np.float32)  # rotors off: it falls out of the 10 m bound
-    for i in range(1000):
+    for _ in range(1000):
         _, r, te, tr, info = env.step(zero)
         if te or tr:
             break

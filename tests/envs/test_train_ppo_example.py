@@ -15,7 +15,8 @@ import pytest
 
 pytest.importorskip("gymnasium", reason="the example needs gymnasium (extra 'gym')")
 pytest.importorskip("stable_baselines3",
-                    reason="examples/train_ppo.py needs stable-baselines3 and torch (extra 'rl'; CPU torch: docs/gym.md)")
+                    reason="examples/train_ppo.py needs stable-baselines3 and torch (extra 'rl'; CPU torch: "
+                           "docs/gym.md)")
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "train_ppo.py"

@@ -197,7 +197,6 @@ def _decide_series(w_hat, dt=0.001, **cfg):
 
 
 def test_decision_dwell_hysteresis_and_clearing():
-    n = 2
     seg = lambda v, ms: np.tile([v, 1.0], (ms, 1))  # noqa: E731  (rotor 2 stays healthy)
     w_hat = np.vstack([seg(1.0, 50), seg(0.8, 5), seg(1.0, 50),  # a 5-ms dip: shorter than the dwell
                        seg(0.7, 200),  # a fault

@@ -250,7 +250,8 @@ def test_rdot_row_is_pq(bare):
 
 # --------------------------------------------------------------------------- gyroscopic term
 def test_gyroscopic_term_units_and_sign(storm8):
-    """Eq. (8): Omega_r = sum spin_i Omega_i in rad/s (from rpm); p-dot gets J_r q Omega_r / Ixx, q-dot -J_r p Omega_r / Iyy."""
+    """Eq. (8): Omega_r = sum spin_i Omega_i in rad/s (from rpm); p-dot gets J_r q Omega_r / Ixx,
+    q-dot -J_r p Omega_r / Iyy."""
     no_jr = storm8.replace(rotor_inertia_kgm2=0.0)
     om = np.array([5000.0, 4000.0] * 4)  # rpm
     u = om ** 2
@@ -348,7 +349,8 @@ def test_navigation_is_RT_V_and_kinematics_match_dcm(bare, ang):
 
 @pytest.mark.parametrize("ang", ANGLES[1:4])
 def test_translational_rows_give_gravity_in_earth_axes(bare, ang):
-    """Rows 4-6 of (1): with no thrust and no drag the earth-frame acceleration is (0, 0, g), for any attitude and motion."""
+    """Rows 4-6 of (1): with no thrust and no drag the earth-frame acceleration is (0, 0, g), for any attitude
+    and motion."""
     x = np.zeros(12)
     x[:3] = ang
     x[3:6] = (1.5, -0.8, 0.6)

@@ -106,7 +106,8 @@ def test_mueller_dandrea_quadrotor_cases(quad):
     a2 = analyse_hover(quad, mask("1010"))
     assert a2.hover_class == "level-spinning"
     assert a2.relaxed[0].tilt_deg < 1e-3 and abs(a2.relaxed[0].axis[2] + 1) < 1e-9
-    assert np.allclose(a2.spinning.rotor_speed_rpm[[0, 2]], math.sqrt(quad.weight_N / (2 * quad.thrust_coeff_N_per_rpm2)))
+    assert np.allclose(a2.spinning.rotor_speed_rpm[[0, 2]],
+                       math.sqrt(quad.weight_N / (2 * quad.thrust_coeff_N_per_rpm2)))
     # three lost: a relaxed hover exists on this airframe (single rotor, 45 deg tilt, fast spin)
     a3 = analyse_hover(quad, mask("1000"))
     assert a3.hover_class == "relaxed"

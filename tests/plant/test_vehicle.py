@@ -6,6 +6,7 @@ field and the value given.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -89,7 +90,7 @@ def test_other_presets():
 
 
 def test_vehicle_is_frozen_and_replace_validates(storm8):
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         storm8.mass_kg = 2.0  # type: ignore[misc]
     heavier = storm8.replace(mass_kg=2.0)
     assert heavier.mass_kg == 2.0 and storm8.mass_kg == 1.214

@@ -41,7 +41,7 @@ import math
 from typing import Literal, NamedTuple
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from .._numba import kernel
 from ..errors import ShapeError

@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, NamedTuple, Sequence
+from typing import Callable, NamedTuple
 
 import numpy as np
 from matplotlib import __version__ as _mpl_version
@@ -501,8 +500,8 @@ def load_run(run_dir: str | Path) -> RunData:
         w_fdi = w_fdi[ok]
         src = "fdi_w channels"
     else:
-        rep = np.asarray(getattr(sc.fdi, 'reported_effectiveness', None) if getattr(sc.fdi, 'reported_effectiveness', None) is not None else w_after,
-                         float)
+        reported = getattr(sc.fdi, 'reported_effectiveness', None)
+        rep = np.asarray(reported if reported is not None else w_after, float)
         w_fdi = np.where((t >= sc.faults.onset_s + getattr(sc.fdi, 'delay_s', 0.0))[:, None], rep[None, :], 1.0)
         src = "scenario: onset\n+ FDI delay"
     return RunData(t=t, x=x, speed=speed, desired=desired, mode=mode, w_true=w_true, w_fdi=w_fdi, fdi_source=src,

@@ -3,7 +3,6 @@ once in :mod:`octoftc.sim.records` and computed by ``SimResult.metrics``)."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

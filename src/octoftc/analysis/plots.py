@@ -35,7 +35,8 @@ def run_figures(res, fig_dir: Path) -> list[Path]:
     k = _thin(res)
     c = lambda name: res.channel(name)[::k]  # noqa: E731
     t = c("t")
-    title = f"{res.scenario.name}" + ("" if res.completed else f" (stopped: {res.failure['reason']} at {res.failure['time_s']:.2f} s)")
+    title = f"{res.scenario.name}" + ("" if res.completed else f" (stopped: {res.failure['reason']} at "
+                                                               f"{res.failure['time_s']:.2f} s)")
     paths = []
 
     fig = plt.figure(figsize=(12, 7))
@@ -98,7 +99,8 @@ def run_figures(res, fig_dir: Path) -> list[Path]:
     axs[1].set_xlabel("t [s]")
     for ax in axs:
         ax.grid(alpha=0.3)
-    what = "switching functions" if n_in == "inner s" else f"{n_in}, {n_out} (controller {res.scenario.controller.kind})"
+    what = ("switching functions" if n_in == "inner s"
+            else f"{n_in}, {n_out} (controller {res.scenario.controller.kind})")
     paths.append(_save(fig, f"{title}: {what}", fig_dir / "switching.png"))
 
     n = res.vehicle.n_rotors

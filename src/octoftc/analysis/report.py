@@ -44,7 +44,8 @@ def _v(ok: bool, why_not: str = "") -> str:
     return "agrees" if ok else ("**differs**" + (f": {why_not}" if why_not else ""))
 
 
-def case_claims(name: str, m: dict, x: dict, m_quiet: dict | None, x_quiet: dict | None) -> list[tuple[str, str, str, str]]:
+def case_claims(name: str, m: dict, x: dict, m_quiet: dict | None,
+                x_quiet: dict | None) -> list[tuple[str, str, str, str]]:
     """(claim, paper, measured with its window, verdict) rows for one default case."""
     rows = []
     done = m["completed"]
@@ -57,7 +58,8 @@ def case_claims(name: str, m: dict, x: dict, m_quiet: dict | None, x_quiet: dict
                  ("agrees" if pos <= ACCEPT_POS[name] else "**differs**") + f" (issue target <= {ACCEPT_POS[name]} m)"
                  + ("; no degradation measured: Case 5 tracks as well as Case 1" if name == "case5" else "")))
     rows.append(("angles overlap the demand", "yes (Fig. b)",
-                 f"RMS phi - phi_d {x['roll_tracking_rms_deg']:.3f} deg, theta - theta_d {x['pitch_tracking_rms_deg']:.3f} deg "
+                 f"RMS phi - phi_d {x['roll_tracking_rms_deg']:.3f} deg, theta - theta_d "
+                 f"{x['pitch_tracking_rms_deg']:.3f} deg "
                  "(true attitude, after the climb)", "see attitude.png"))
     mean = np.asarray(m["rotor_speed_mean_rpm"])
     if name == "case1":
@@ -71,12 +73,14 @@ def case_claims(name: str, m: dict, x: dict, m_quiet: dict | None, x_quiet: dict
                      + ("met" if m["inner_s_max"] <= 0.03 else "not met") + ")"))
         if m_quiet is not None:
             q = m_quiet["inner_s_max"]
-            rows.append(("inner s, no noise", "~1e-4", f"max {_fmt(q)} after the climb, {_fmt(x_quiet['inner_s_max_all'])} "
-                         "whole run", _v(q <= 2e-4, f"{q / 1e-4:.1f}x the paper's 1e-4 (meets the issue's 1e-3 target); "
-                                            "the residual is the Dryden gust moments (D1) the SMC rejects")))
+            rows.append(("inner s, no noise", "~1e-4", f"max {_fmt(q)} after the climb, "
+                                                       f"{_fmt(x_quiet['inner_s_max_all'])} "
+                         "whole run", _v(q <= 2e-4, f"{q / 1e-4:.1f}x the paper's 1e-4 (meets the issue's 1e-3 "
+                                            "target); the residual is the Dryden gust moments (D1) the SMC rejects")))
         dev = float(np.max(np.abs(mean / 4368.0 - 1)))
         rows.append(("rotor speeds", "~4000 rpm each (Table 2 gives 4368)", _rpm(mean) + " rpm (mean, second half)",
-                     f"agrees with Table 2 (max deviation {100 * dev:.2f} % of 4368); the paper's ~4000 is read off a figure"))
+                     f"agrees with Table 2 (max deviation {100 * dev:.2f} % of 4368); the paper's ~4000 is read off a "
+                     f"figure"))
     if name == "case2":
         up = [i + 1 for i in range(8) if mean[i] > 4368 * 1.05]
         rows.append(("healthy rotors 1, 5, 8 speed up", "1, 5, 8 faster than nominal",
@@ -91,35 +95,42 @@ def case_claims(name: str, m: dict, x: dict, m_quiet: dict | None, x_quiet: dict
                      _rpm(mean) + " rpm (second half)", _v(ok)))
     if name in ("case4", "case5"):
         r = m["yaw_rate_mean_dps"]
-        rows.append(("yaw given up, spin rate", "about -1100 deg/s" if name == "case4" else "about 3 rev/s (1100 deg/s)",
+        rows.append(("yaw given up, spin rate",
+                     "about -1100 deg/s" if name == "case4" else "about 3 rev/s (1100 deg/s)",
                      f"mean {r:.0f} deg/s = {r / 360:.2f} rev/s (after the climb)",
-                     ("agrees, by construction: the yaw damping D_r,z was chosen (D2) so that the two-rotor trim torque "
-                      "balances at 1100 deg/s" if 800 <= abs(r) <= 1400 else "**differs**")
+                     ("agrees, by construction: the yaw damping D_r,z was chosen (D2) so that the two-rotor trim "
+                      "torque balances at 1100 deg/s" if 800 <= abs(r) <= 1400 else "**differs**")
                      + ("; sign agrees" if (name == "case4") == (r < 0) else "; **sign differs**")))
     if name == "case4":
         nz = x["rotor_nonzero_fraction"][6]
-        rows.append(("rotor 7 slow", "~2000 rpm", f"mean {mean[6]:.0f} rpm (second half), {x['rotor_speed_mean_all_rpm'][6]:.0f} "
-                     f"rpm (whole run); on its 0-rpm bound in {100 * (1 - nz):.1f} % of steps, noise-driven excursions up to "
-                     f"{m['rotor_speed_max_rpm'][6]:.0f} rpm", "**differs**: E3's level trim needs rotor 7 at exactly 0 rpm; "
-                     "the paper's 2x7000 + 2000 rpm would lift 2/3 of the weight (notes C)"))
+        rows.append(("rotor 7 slow", "~2000 rpm", f"mean {mean[6]:.0f} rpm (second half), "
+                                                  f"{x['rotor_speed_mean_all_rpm'][6]:.0f} "
+                     f"rpm (whole run); on its 0-rpm bound in {100 * (1 - nz):.1f} % of steps, noise-driven excursions "
+                     f"up to "
+                     f"{m['rotor_speed_max_rpm'][6]:.0f} rpm", "**differs**: E3's level trim needs rotor 7 at exactly "
+                     "0 rpm; the paper's 2x7000 + 2000 rpm would lift 2/3 of the weight (notes C)"))
         rows.append(("rotors 4, 8", "~7000 rpm", f"{mean[3]:.0f}, {mean[7]:.0f} rpm (second half)",
                      "**differs**: 8736 rpm is what two rotors need to carry the weight (Table 2)"))
         rows.append(("phi_d, theta_d trim", "about 1 deg",
-                     f"|phi_d| mean {m['roll_demand_abs_mean_deg']:.2f} deg, |theta_d| mean {m['pitch_demand_abs_mean_deg']:.2f} "
+                     f"|phi_d| mean {m['roll_demand_abs_mean_deg']:.2f} deg, |theta_d| mean "
+                     f"{m['pitch_demand_abs_mean_deg']:.2f} "
                      "deg (after the climb; they oscillate at the spin frequency)",
                      _v(0.5 <= m["roll_demand_abs_mean_deg"] <= 2, "smaller: with rotor 7 at 0 rpm the trim is level")))
         rows.append(("unallocated wrench", "not discussed",
-                     f"RMS after the climb: L {x['L_unallocated_rms_after']:.3g}, M {x['M_unallocated_rms_after']:.3g}, "
-                     f"F_z {x['Fz_unallocated_rms_after']:.3g} (N m, N)",
+                     f"RMS after the climb: L {x['L_unallocated_rms_after']:.3g}, M "
+                     f"{x['M_unallocated_rms_after']:.3g}, F_z {x['Fz_unallocated_rms_after']:.3g} (N m, N)",
                      "the moment rotor 7 would need a negative speed for; thrust is kept by the redistribution"))
     if name == "case5":
-        rows.append(("tilt", "manoeuvre completed; s noisier", f"tilt RMS {m['tilt_rms_deg']:.2f} deg, max {m['tilt_max_deg']:.2f} deg "
-                     "(after the climb)", _v(m["tilt_rms_deg"] <= 3.0) + " (issue target: tilt RMS <= 3 deg, no wobble)"))
-        rows.append(("rotors 1, 5 speed", "~8000 rpm (Table 2 gives 8736)", f"1: {mean[0]:.0f}, 5: {mean[4]:.0f} rpm (second half)",
+        rows.append(("tilt", "manoeuvre completed; s noisier", f"tilt RMS {m['tilt_rms_deg']:.2f} deg, max "
+                                                               f"{m['tilt_max_deg']:.2f} deg "
+                     "(after the climb)",
+                     _v(m["tilt_rms_deg"] <= 3.0) + " (issue target: tilt RMS <= 3 deg, no wobble)"))
+        rows.append(("rotors 1, 5 speed", "~8000 rpm (Table 2 gives 8736)", f"1: {mean[0]:.0f}, 5: {mean[4]:.0f} rpm "
+                                                                            f"(second half)",
                      "agrees with Table 2; the paper's ~8000 is read off a figure"))
         rows.append(("switching functions", "within +-0.2 (outer x, y), +-0.3 (inner)",
-                     f"outer max {_fmt(m['outer_s_max'])}, inner max {_fmt(m['inner_s_max'])} (after the climb); whole run "
-                     f"{_fmt(x['outer_s_max_all'])}, {_fmt(x['inner_s_max_all'])}",
+                     f"outer max {_fmt(m['outer_s_max'])}, inner max {_fmt(m['inner_s_max'])} (after the climb); whole "
+                     f"run {_fmt(x['outer_s_max_all'])}, {_fmt(x['inner_s_max_all'])}",
                      _v(m["outer_s_max"] <= 0.2 and m["inner_s_max"] <= 0.3)))
     return rows
 
@@ -165,9 +176,11 @@ def _errata_rows(metrics: dict) -> list[str]:
          "`allocation = \"blocks\"` (paper option): altitude RMS "
          + ", ".join(f"{c}: {_fmt(m[c + '-paper']['altitude_rms_error_m'])} m" for c in ("case2", "case3", "case4"))),
         ("E7", "tracking forms; outer on the full reference", "`control.inner`, `control.outer`",
-         f"`outer_form = \"position\"` (paper option; case1-paper position RMS {_fmt(m['case1-paper']['position_rms_error_m'])} m); "
+         f"`outer_form = \"position\"` (paper option; case1-paper position RMS "
+         f"{_fmt(m['case1-paper']['position_rms_error_m'])} m); "
          f"`\"literal\"` (`case1-literal` stops at {m['case1-literal']['failure']['time_s']:.1f} s)"),
-        ("E8", "(94) asin(u_c2 m/T_h); (95) atan2; (101) first gain K_p, wrapped error", "`flatness_map`, `yaw_law`", "none"),
+        ("E8", "(94) asin(u_c2 m/T_h); (95) atan2; (101) first gain K_p, wrapped error", "`flatness_map`, `yaw_law`",
+         "none"),
         ("E9", "(84) Phi^T + Phi; no P outer", "`outer_law`", "none"),
         ("D1", "drag -D_t (V - V_wind), damping -D_r (omega - omega_gust); 0.3 N s/m", "kernel; storm8.toml",
          "set the coefficients to 0 (restores (6); wind then has no path in)"),
@@ -180,8 +193,10 @@ def _errata_rows(metrics: dict) -> list[str]:
         ("D5", "clip to [0, Omega_max^2], counted; redistribution at 0; no lag", "`control.allocation.allocate`",
          f"`redistribute = false`: `case4-clip` stops at {m['case4-clip']['failure']['time_s']:.2f} s"),
         ("D6", "C4 climb 10 s, rose on a C4-ramped time, 65 s", "`scenarios.trajectory.reference`", "`[trajectory]`"),
-        ("D7", "true and reported effectiveness as two schedules", "`sim.engine.fault_params`, `estimation.oracle`", "`[faults]`, `[fdi]`"),
-        ("D8", "mode from the rank; pitch (orthogonal) integrator frozen", "`control_mode`, `inner_integrator_rate`", "none"),
+        ("D7", "true and reported effectiveness as two schedules", "`sim.engine.fault_params`, `estimation.oracle`",
+         "`[faults]`, `[fdi]`"),
+        ("D8", "mode from the rank; pitch (orthogonal) integrator frozen", "`control_mode`, `inner_integrator_rate`",
+         "none"),
         ("D9", "two rotors: control about the pair's axis", "`moment_axis`, `inner_law(single_axis)`",
          f"`two_rotor_axis = \"roll\"` (paper option); the wobble appears at J_r = 0: `case5-paper-jr0` tilt RMS "
          f"{_fmt(m['case5-paper-jr0']['tilt_rms_deg'])} deg"),
@@ -194,17 +209,19 @@ def _errata_rows(metrics: dict) -> list[str]:
 def render_report(metrics: dict, stats: dict, seed_table: dict, wall: float) -> str:
     L = []
     L.append("# octoftc reproduction of Khattab, Mizrak, Alwi: five cases, defaults and paper option\n")
-    L.append("Produced by `octoftc reproduce` (wind preset `paper-indoor`, sensor noise variance 3e-7, seed 1, dt = 1 ms, "
-             f"65 s). Total wall time {wall:.1f} s (flying, writing NetCDF and figures) on {platform.machine()} / Python "
-             f"{platform.python_version()}. Windows: 'after the climb' is t >= 10 s, 'second half' t >= 32.5 s, "
+    L.append("Produced by `octoftc reproduce` (wind preset `paper-indoor`, sensor noise variance 3e-7, seed 1, dt = 1 "
+             "ms, "
+             f"65 s). Total wall time {wall:.1f} s (flying, writing NetCDF and figures) on {platform.machine()} / "
+             f"Python {platform.python_version()}. Windows: 'after the climb' is t >= 10 s, 'second half' t >= 32.5 s, "
              "'whole run' 0-65 s.\n")
-    L.append("Defaults (docs/controller.md): E6b joint allocation, E7 full-reference outer loop, D9 pair-axis two-rotor law, "
+    L.append("Defaults (docs/controller.md): E6b joint allocation, E7 full-reference outer loop, D9 pair-axis "
+             "two-rotor law, "
              "redistribution at the zero-speed bound. The paper option (`caseN-paper`) flies the structure as printed: "
-             "eq. (96) as separate blocks with (99)'s W weighting, the E7 tracking form on position only, the (100) roll "
-             "row; it keeps the redistribution, without which Case 4 cannot fly at all (`case4-clip`).\n")
+             "eq. (96) as separate blocks with (99)'s W weighting, the E7 tracking form on position only, the (100) "
+             "roll row; it keeps the redistribution, without which Case 4 cannot fly at all (`case4-clip`).\n")
     L.append("## Summary\n")
-    L.append("| run | completed | pos RMS [m] | alt RMS [m] | tilt RMS [deg] | inner s max | outer s max | mean yaw rate "
-             "[deg/s] | saturated |")
+    L.append("| run | completed | pos RMS [m] | alt RMS [m] | tilt RMS [deg] | inner s max | outer s max | mean yaw "
+             "rate [deg/s] | saturated |")
     L.append("|---|---|---|---|---|---|---|---|---|")
     for name, m in metrics.items():
         fail = "" if m["completed"] else f" ({m['failure']['reason']} at {m['failure']['time_s']:.2f} s)"
@@ -220,11 +237,11 @@ def render_report(metrics: dict, stats: dict, seed_table: dict, wall: float) -> 
     L.append("## Wind (Fig. 3)\n")
     x1 = stats["case1"]
     L.append("| claim | paper | measured (case1, seed 1, whole run) | verdict |\n|---|---|---|---|")
-    L.append(f"| gust speed | at most about 0.4 m/s | per body axis max {_rpm_like(x1['wind_axis_max_mps'])} m/s; vector "
-             f"magnitude max {_fmt(metrics['case1']['wind_speed_max_mps'])} m/s | agrees within the seed spread "
+    L.append(f"| gust speed | at most about 0.4 m/s | per body axis max {_rpm_like(x1['wind_axis_max_mps'])} m/s; "
+             f"vector magnitude max {_fmt(metrics['case1']['wind_speed_max_mps'])} m/s | agrees within the seed spread "
              "(docs/wind.md: median peak 0.40 m/s over 20 seeds) |")
-    L.append(f"| gust rates | at most about 4 deg/s | per axis max {_rpm_like(x1['gust_axis_max_dps'])} deg/s; magnitude "
-             f"{_fmt(metrics['case1']['gust_rate_max_dps'])} deg/s | agrees within the seed spread |\n")
+    L.append(f"| gust rates | at most about 4 deg/s | per axis max {_rpm_like(x1['gust_axis_max_dps'])} deg/s; "
+             f"magnitude {_fmt(metrics['case1']['gust_rate_max_dps'])} deg/s | agrees within the seed spread |\n")
     for c in CASES:
         m, mp, x = metrics[c], metrics[f"{c}-paper"], stats[c]
         L.append(f"## {c}  (healthy rotors {m['healthy_rotors']}, mode {m['mode']})\n")
@@ -242,31 +259,40 @@ def render_report(metrics: dict, stats: dict, seed_table: dict, wall: float) -> 
         vals = seed_table[c]
         pos = np.array([v["position_rms_error_m"] if v["completed"] else np.nan for v in vals])
         tilt = np.array([v["tilt_rms_deg"] if v["completed"] else np.nan for v in vals])
-        L.append(f"Seeds 1-{len(vals)} (defaults): completed {sum(v['completed'] for v in vals)}/{len(vals)}; position RMS "
-                 f"min {np.nanmin(pos):.4f} / median {np.nanmedian(pos):.4f} / max {np.nanmax(pos):.4f} m; tilt RMS max "
-                 f"{np.nanmax(tilt):.2f} deg.\n")
+        L.append(f"Seeds 1-{len(vals)} (defaults): completed {sum(v['completed'] for v in vals)}/{len(vals)}; position "
+                 f"RMS "
+                 f"min {np.nanmin(pos):.4f} / median {np.nanmedian(pos):.4f} / max {np.nanmax(pos):.4f} m; tilt RMS "
+                 f"max {np.nanmax(tilt):.2f} deg.\n")
     L.append("## Why the defaults differ from the print\n")
     for name, text in (
-            ("case1-literal", "E7 read literally (no reference in either switching function): the reference reaches the "
+            ("case1-literal", "E7 read literally (no reference in either switching function): the reference reaches "
+                              "the "
                               "plant only through the weakly weighted integrators and the vehicle drifts off the rose "
                               "(notes E7 expected divergence about 40 s in)."),
-            ("case3-printed", "the printed B_Omega of eq. (7): the healthy set {1, 3, 6, 8} lies in a half plane and no "
+            ("case3-printed", "the printed B_Omega of eq. (7): the healthy set {1, 3, 6, 8} lies in a half plane and "
+                              "no "
                               "non-negative speeds give zero roll and pitch moment (E3; `octoftc.hover_trim` residual "
                               "1.93)."),
-            ("case4-clip", "Case 4 with plain clipping at zero speed instead of redistribution: rotor 7's level trim is "
+            ("case4-clip", "Case 4 with plain clipping at zero speed instead of redistribution: rotor 7's level trim "
+                           "is "
                            "0 rpm, so half of the moment demands ask for a negative speed, and clipping them without "
                            "re-allocating loses thrust and moment at every such step.")):
         mm = metrics[name]
-        how = "completed" if mm["completed"] else f"stopped: {mm['failure']['reason']} at {mm['failure']['time_s']:.2f} s"
+        how = ("completed" if mm["completed"]
+               else f"stopped: {mm['failure']['reason']} at {mm['failure']['time_s']:.2f} s")
         L.append(f"* `{name}` ({how}): {text}")
     pj, dj = metrics["case5-paper-jr0"], metrics["case5-jr0"]
-    L.append(f"* D9, the two-rotor law: with storm8's J_r = 5.3e-5 kg m^2 the printed roll law (`case5-paper`) shows no "
+    L.append(f"* D9, the two-rotor law: with storm8's J_r = 5.3e-5 kg m^2 the printed roll law (`case5-paper`) shows "
+             f"no "
              f"wobble (tilt RMS {_fmt(metrics['case5-paper']['tilt_rms_deg'])} deg). On the same vehicle with J_r = 0 "
-             f"(`case5-paper-jr0`) it wobbles: tilt RMS {_fmt(pj['tilt_rms_deg'])} deg, max {_fmt(pj['tilt_max_deg'])} deg, "
-             f"position RMS {_fmt(pj['position_rms_error_m'])} m, while the pair-axis default (`case5-jr0`) holds tilt RMS "
-             f"{_fmt(dj['tilt_rms_deg'])} deg and position RMS {_fmt(dj['position_rms_error_m'])} m. The wobble the notes "
-             "predicted depends on the rotors' angular momentum. At J_r = 1e-4 kg m^2 (twice the estimate) Cases 4 and 5 "
-             "diverge with both laws (docs/controller.md, J_r sensitivity).")
+             f"(`case5-paper-jr0`) it wobbles: tilt RMS {_fmt(pj['tilt_rms_deg'])} deg, max {_fmt(pj['tilt_max_deg'])} "
+             f"deg, "
+             f"position RMS {_fmt(pj['position_rms_error_m'])} m, while the pair-axis default (`case5-jr0`) holds tilt "
+             f"RMS "
+             f"{_fmt(dj['tilt_rms_deg'])} deg and position RMS {_fmt(dj['position_rms_error_m'])} m. The wobble the "
+             f"notes "
+             "predicted depends on the rotors' angular momentum. At J_r = 1e-4 kg m^2 (twice the estimate) Cases 4 and "
+             "5 diverge with both laws (docs/controller.md, J_r sensitivity).")
     L += spin_section(metrics)
     L.append("\n## Every erratum and choice\n")
     L += _errata_rows(metrics)
@@ -309,8 +335,10 @@ def spin_section(metrics: dict) -> list[str]:
     if not names:
         return []
     L = ["\n## Yaw given up: the primary-axis controller, and other airframes (docs/spinning.md)\n",
-         "| run | vehicle, healthy rotors | hover class | hover spin [deg/s] | hover tilt [deg] | completed | pos RMS [m] | "
-         "tilt RMS [deg] | tilt max [deg] | mean yaw rate [deg/s] | target (pos <= 0.15 m, tilt <= 5 deg beyond a relaxed start's) |",
+         "| run | vehicle, healthy rotors | hover class | hover spin [deg/s] | hover tilt [deg] | completed | pos RMS "
+         "[m] | "
+         "tilt RMS [deg] | tilt max [deg] | mean yaw rate [deg/s] | target (pos <= 0.15 m, tilt <= 5 deg beyond a "
+         "relaxed start's) |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         m = metrics[name]
@@ -324,8 +352,8 @@ def spin_section(metrics: dict) -> list[str]:
                  f"{_fmt(m['yaw_rate_mean_dps'])} | {'met' if ok else '**not met**'} |")
     L.append("\nAfter the climb (t >= 10 s); the tilt is the body tilt, which includes the relaxed hover's own tilt. "
              "The hover columns are the analysis of the final set (`octoftc trim`): the class's spin rate and tilt "
-             "(0 for `level`; for `level-spinning` the yaw rate). `case4-auto-seq`: controller `auto`, rotors 1, 2, 5, 6, "
-             "3 fail at 20-40 s (the SMC flies until the report leaves full mode at 40 s). `quadx-3lost`, "
+             "(0 for `level`; for `level-spinning` the yaw rate). `case4-auto-seq`: controller `auto`, rotors 1, 2, 5, "
+             "6, 3 fail at 20-40 s (the SMC flies until the report leaves full mode at 40 s). `quadx-3lost`, "
              "`storm8-1rotor` and `hexa-2adj` start in their relaxed hover (one rotor left: the thrust as the only "
              "input); their tilt target is 5 deg beyond the start's tilt. `hexa-1lost`, `hexa-2opp`, "
              "`hexa-2meta`: the yaw-holding SMC (docs/spinning.md, \"Other airframes\").")
@@ -342,9 +370,11 @@ def paper_comment(c: str, m: dict, mp: dict, xp: dict) -> str:
         if c == "case4":
             why = (" The printed blocks of (96) leave about 5.5 N of the thrust demand unallocated (E6b: the thrust "
                    "block also loads rotor 7, whose moment the moment block then cancels at the cost of thrust), the "
-                   "vehicle flies about 1.5 m low with rotor 7 near 2000 rpm (the paper's Fig. 7d picture) and the outer "
+                   "vehicle flies about 1.5 m low with rotor 7 near 2000 rpm (the paper's Fig. 7d picture) and the "
+                   "outer "
                    "integrator winds the thrust demand up to about 1.5 m g. When rotor 7's command first reaches zero "
-                   "(about 52 s) the redistribution re-allocates over rotors 4 and 8 and the wound-up demand becomes real "
+                   "(about 52 s) the redistribution re-allocates over rotors 4 and 8 and the wound-up demand becomes "
+                   "real "
                    "thrust in one step; the faster spin that follows (yaw torque grows with thrust) and the gyroscopic "
                    "coupling tip the vehicle over. Without the redistribution it falls within a second (`case4-clip` "
                    "shows the same for the defaults). The same at seeds 2 and 3 (60.4 s, 60.6 s).")
@@ -354,11 +384,14 @@ def paper_comment(c: str, m: dict, mp: dict, xp: dict) -> str:
     if d_alt > 0.05:
         parts.append(f"Altitude sags: RMS altitude error {mp['altitude_rms_error_m']:.2f} m against "
                      f"{m['altitude_rms_error_m']:.3f} m with the joint allocation (E6b"
-                     + (", plus the 15 % thrust deficit of (99)'s W weighting when 0 < w < 1, E6" if c == "case2" else "")
-                     + f"); unallocated thrust RMS {xp.get('Fz_unallocated_rms_after', float('nan')):.2f} N after the climb.")
+                     + (", plus the 15 % thrust deficit of (99)'s W weighting when 0 < w < 1, E6"
+                        if c == "case2" else "")
+                     + f"); unallocated thrust RMS {xp.get('Fz_unallocated_rms_after', float('nan')):.2f} N after the "
+                       f"climb.")
     if (mp["position_rms_error_m"] or 0) > 2 * (m["position_rms_error_m"] or 1):
         parts.append("The position-only tracking form lags the moving rose (E7).")
     if c == "case5":
-        parts.append(f"The printed roll-only law (100): tilt RMS {mp['tilt_rms_deg']:.2f} deg, max {mp['tilt_max_deg']:.2f} deg"
+        parts.append(f"The printed roll-only law (100): tilt RMS {mp['tilt_rms_deg']:.2f} deg, max "
+                     f"{mp['tilt_max_deg']:.2f} deg"
                      + (": no wobble at this J_r (see D9 below)." if mp["tilt_max_deg"] < 5 else "."))
     return " ".join(parts)

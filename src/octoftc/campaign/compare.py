@@ -285,7 +285,8 @@ def _rms_wins(o, b: str, ref: str, where: str = "") -> list[str]:
                 f"{ob.loc[s, 'rms_median_m']:.4f} m against {orf.loc[s, 'rms_median_m']:.4f} m." for s in better]
     ratio = float(np.median([ob.loc[s, "rms_median_m"] / orf.loc[s, "rms_median_m"] for s in better]))
     return [f"{pre}{b}** tracks {len(better)} of the {len(both)} sets both fly more closely than **{ref}** "
-            f"(median ratio of the position RMS {ratio:.2g}; median {float(np.median(ob.loc[better, 'rms_median_m'])):.4f} m "
+            f"(median ratio of the position RMS {ratio:.2g}; median "
+            f"{float(np.median(ob.loc[better, 'rms_median_m'])):.4f} m "
             f"against {float(np.median(orf.loc[better, 'rms_median_m'])):.4f} m), e.g. {_list(better, 6)}."]
 
 
@@ -370,7 +371,8 @@ def fig_rms_by_set(df, path: Path, max_sets: int = 24) -> Path | None:
     for x, c in failed:
         ax.scatter([x], [lo], marker="x", color=col[c], s=40, zorder=4, clip_on=False)
     ax.plot([], [], "kx", label="runs diverged (at the axis)")
-    ax.set_xticks(range(len(sets)), sets, rotation=45 if len(sets) > 6 else 0, ha="right" if len(sets) > 6 else "center")
+    ax.set_xticks(range(len(sets)), sets, rotation=45 if len(sets) > 6 else 0,
+                  ha="right" if len(sets) > 6 else "center")
     ax.set_ylabel("position RMS error [m] (completed runs)")
     ax.set_title(f"Position RMS error per set, spread over seeds ({reference_wind(df)} wind)")
     ax.legend(fontsize=8, ncol=min(5, n + 1))
@@ -394,8 +396,8 @@ def fig_wind_curve(df, path: Path) -> Path:
     ax.set_xlabel("wind preset")
     ax.set_ylabel("runs completed [%]")
     ax.set_ylim(-3, 105)
-    ax.set_title("Wind severity: " + (f"Cases {', '.join(s[4:] for s in sets)}" if all(s.startswith("case") for s in sets)
-                                       else f"{len(sets)} sets"))
+    cases = all(s.startswith("case") for s in sets)
+    ax.set_title("Wind severity: " + (f"Cases {', '.join(s[4:] for s in sets)}" if cases else f"{len(sets)} sets"))
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -357,7 +357,9 @@ _SCRIPT = r"""
   }
   if (mapDiv && mapDiv.on) {
     mapDiv.on('plotly_click', function (ev) {
-      if (ev && ev.points && ev.points.length && ev.points[0].customdata !== undefined) { show(ev.points[0].customdata); }
+      if (ev && ev.points && ev.points.length && ev.points[0].customdata !== undefined) {
+        show(ev.points[0].customdata);
+      }
     });
   }
   var active = {};
@@ -395,7 +397,8 @@ _SCRIPT = r"""
 _CSS = """
 body { font-family: system-ui, sans-serif; margin: 1.2em; color: #222; }
 h1 { font-size: 1.4em; margin-bottom: 0.2em; } h2 { font-size: 1.15em; margin-top: 1.6em; }
-table { border-collapse: collapse; font-size: 0.85em; } td, th { border: 1px solid #ccc; padding: 3px 6px; vertical-align: top; }
+table { border-collapse: collapse; font-size: 0.85em; }
+td, th { border: 1px solid #ccc; padding: 3px 6px; vertical-align: top; }
 th { background: #f0f0f0; } code, pre { font-size: 0.95em; } .sw { display: inline-block; width: 0.9em; height: 0.9em;
 border: 1px solid #555; border-radius: 50%; vertical-align: middle; } tr.hit { background: #fff3b0; }
 #reflybox { background: #f6f6f6; border: 1px solid #ddd; padding: 0.5em; } .meta { color: #555; font-size: 0.9em; }
@@ -455,7 +458,8 @@ def build_report_html(df, manifest: dict | None = None, *, cdn: bool = False, ve
     first = df.iloc[0]
     n_ok = int(df["completed"].astype(bool).sum())
     meta_bits = [f"{len(df)} runs of {len(sets)} fault sets; {n_ok} survived, {len(df) - n_ok} diverged",
-                 f"scenario {html.escape(str(spec.get('scenario', first['scenario'])))}, vehicle {html.escape(veh.name)}",
+                 f"scenario {html.escape(str(spec.get('scenario', first['scenario'])))}, vehicle "
+                 f"{html.escape(veh.name)}",
                  f"{first['duration_s']:g} s at dt = {first['dt_s']:g} s, wind {'on' if first['wind'] else 'off'}, "
                  f"noise {'on' if first['noise'] else 'off'}, FDI delay {first['fdi_delay_s']:g} s",
                  f"effectiveness level(s) {', '.join(f'{v:g}' for v in sorted(df['effectiveness_level'].unique()))}; "

@@ -288,7 +288,8 @@ class SweepSpec(BaseModel):
             from ..scenarios.schema import FaultEvent
 
             failed = [i for i, v in enumerate(run.w) if v < 1.0]
-            ev = [FaultEvent(rotor=i + 1, onset_s=float(run.onset_s + k * self.sequence_s), effectiveness=float(run.w[i]))
+            ev = [FaultEvent(rotor=i + 1, onset_s=float(run.onset_s + k * self.sequence_s),
+                             effectiveness=float(run.w[i]))
                   for k, i in enumerate(failed)]
             faults = b.faults.model_copy(update={"effectiveness": [1.0] * len(run.w), "events": ev})
         else:

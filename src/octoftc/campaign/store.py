@@ -45,7 +45,8 @@ _ARROW = {"f64": f64, "i64": i64, "list_f64": pa.list_(f64)}
 SCHEMA = pa.schema([
     ("run_index", i64), ("run_id", s), ("set", s), ("mask", s), ("n_healthy", i64), ("effectiveness_level", f64),
     ("effectiveness", pa.list_(f64)), ("onset_s", f64), ("seed_index", i64), ("seed", i64), ("scenario", s),
-    ("duration_s", f64), ("dt_s", f64), ("fdi_delay_s", f64), ("controller", s), ("controller_kind", s), ("fdi", s), ("allocation", s),
+    ("duration_s", f64), ("dt_s", f64), ("fdi_delay_s", f64), ("controller", s), ("controller_kind", s), ("fdi", s),
+    ("allocation", s),
     ("wind", b), ("wind_preset", s), ("noise", b), ("start", s),
     ("mode_predicted", s), ("hover_feasible", b), ("hover_full", b), ("hover_level", b), ("predicted", s),
     ("classification_reason", s), ("trim_max_rpm", f64), ("trim_residual", f64),

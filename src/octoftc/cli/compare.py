@@ -118,7 +118,7 @@ def compare(
         n = len(ResultStore(out).done_indices())
         typer.echo(f"interrupted: {n} of {spec.n_runs} runs are stored in {out}/results.parquet; "
                    f"continue with: octoftc compare --out {out} --resume", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     finally:
         signal.signal(signal.SIGTERM, old)
     if not quiet:

@@ -78,7 +78,8 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
         no_noise: bool = typer.Option(False, "--no-noise", help="noise-free sensors"),
         no_plots: bool = typer.Option(False, "--no-plots", help="skip figures"),
         overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing --out folder whole"),
-        animate: bool = typer.Option(False, "--animate", help="also write flight.mp4 (octoftc animate) after the run")) -> None:
+        animate: bool = typer.Option(False, "--animate",
+                                     help="also write flight.mp4 (octoftc animate) after the run")) -> None:
     """Fly one scenario; write metrics.json, timeseries.nc, scenario.toml and figures/ to --out.
 
     The folder is written atomically (a temporary folder beside it, renamed when complete);
@@ -87,7 +88,6 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
     results could not be written (nothing half-written is left)."""
     from ..analysis.io import check_out_dir, write_run
     from ..errors import OutputError
-    from ..sim.engine import simulate
 
     try:
         sc = resolve(scenario)
@@ -118,7 +118,8 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
         from . import fail_output
 
         fail_output(exc)
-    typer.echo(f"  {'completed' if res.completed else ('interrupted' if res.partial else 'DIVERGED')} in {res.wall_time_s:.3f} s "
+    typer.echo(f"  {'completed' if res.completed else ('interrupted' if res.partial else 'DIVERGED')} in "
+               f"{res.wall_time_s:.3f} s "
                f"({res.steps / max(res.wall_time_s, 1e-9) * sc.dt_s:.0f}x real time); mode {m['mode']}")
     if res.partial:
         typer.echo(f"  INTERRUPTED at t = {res.steps * sc.dt_s:.3f} s: partial results (metrics.json: partial = true)",
@@ -126,7 +127,8 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
         typer.echo(f"  wrote {out}/")
         raise typer.Exit(EXIT_INTERRUPTED)
     if res.completed and m["position_rms_error_m"] is None:
-        typer.echo(f"  the run ends before the climb does (t < {res.scenario.after_s or res.scenario.trajectory.climb_s:g} s): "
+        typer.echo(f"  the run ends before the climb does (t < "
+                   f"{res.scenario.after_s or res.scenario.trajectory.climb_s:g} s): "
                    "no after-climb metrics")
     elif res.completed:
         from ..sim.registry import diag_names

@@ -168,7 +168,7 @@ def sweep(
         n = len(_RS(out).done_indices())
         typer.echo(f"interrupted: {n} of {spec.n_runs} runs are stored in {out}/results.parquet; "
                    f"continue with: octoftc sweep --out {out} --resume", err=True)
-        raise typer.Exit(EXIT_INTERRUPTED)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     finally:
         signal.signal(signal.SIGTERM, old)
     if prog is not None:

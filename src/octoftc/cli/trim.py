@@ -59,7 +59,8 @@ def _lines(label: str, a, b=None) -> list[str]:
         out.append(f"  (a) level hover, no yaw: rotor speeds [rpm] {_fmt_rpm(a.level.rotor_speed_rpm)}")
     else:
         if a.level_without_margin is not None:
-            out.append(f"  (a) level hover, no yaw: not holdable (roll/pitch margin {max(a.level_margin_Nm, 0.0) + 0.0:.3g} N m: the "
+            out.append(f"  (a) level hover, no yaw: not holdable (roll/pitch margin "
+                       f"{max(a.level_margin_Nm, 0.0) + 0.0:.3g} N m: the "
                        f"trim {_fmt_rpm(a.level_without_margin.rotor_speed_rpm)} rpm lies on the boundary of the "
                        "attainable moments)")
         else:

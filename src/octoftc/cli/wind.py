@@ -100,7 +100,8 @@ def summary_lines(spec, y: np.ndarray) -> list[str]:
     for i, name in enumerate(("u", "v", "w", "p", "q", "r")):
         k = 1.0 if i < 3 else math.degrees(1.0)
         unit = "m/s" if i < 3 else "deg/s"
-        lines.append(f"{name:8s} {sig[i] * k:13.4g} {np.std(y[:, i]) * k:13.4g} {np.max(np.abs(y[:, i])) * k:10.4g}  {unit}")
+        lines.append(f"{name:8s} {sig[i] * k:13.4g} {np.std(y[:, i]) * k:13.4g} {np.max(np.abs(y[:, i])) * k:10.4g}  "
+                     f"{unit}")
     lines.append(f"peak gust (max over u, v, w) = {np.max(np.abs(y[:, :3])):.3f} m/s; "
                  f"peak rate (max over p, q, r) = {math.degrees(np.max(np.abs(y[:, 3:]))):.2f} deg/s")
     return lines

@@ -36,8 +36,10 @@ def inner_law(M, Phi, P2, rho, delta, x_r, att, rates, att_d, form, axis, single
     e0 = axis[0]
     e1 = axis[1]
     # s = M_a x_r + M_b (att - k att_d) + rates
-    s0 = M[0, 0] * x_r[0] + M[0, 1] * x_r[1] + M[0, 2] * (att[0] - k * att_d[0]) + M[0, 3] * (att[1] - k * att_d[1]) + rates[0]
-    s1 = M[1, 0] * x_r[0] + M[1, 1] * x_r[1] + M[1, 2] * (att[0] - k * att_d[0]) + M[1, 3] * (att[1] - k * att_d[1]) + rates[1]
+    s0 = (M[0, 0] * x_r[0] + M[0, 1] * x_r[1] + M[0, 2] * (att[0] - k * att_d[0]) + M[0, 3] * (att[1] - k * att_d[1])
+          + rates[0])
+    s1 = (M[1, 0] * x_r[0] + M[1, 1] * x_r[1] + M[1, 2] * (att[0] - k * att_d[0]) + M[1, 3] * (att[1] - k * att_d[1])
+          + rates[1])
     if single_axis:
         se = e0 * s0 + e1 * s1
         s0 = e0 * se
@@ -45,8 +47,10 @@ def inner_law(M, Phi, P2, rho, delta, x_r, att, rates, att_d, form, axis, single
     # A11 x1 + B_r1 r = (k r - att, 0... ) on the x_r rows, rates on the attitude rows
     dxr0 = k * att_d[0] - att[0]
     dxr1 = k * att_d[1] - att[1]
-    lin0 = -(M[0, 0] * dxr0 + M[0, 1] * dxr1 + M[0, 2] * rates[0] + M[0, 3] * rates[1]) + Phi[0, 0] * s0 + Phi[0, 1] * s1
-    lin1 = -(M[1, 0] * dxr0 + M[1, 1] * dxr1 + M[1, 2] * rates[0] + M[1, 3] * rates[1]) + Phi[1, 0] * s0 + Phi[1, 1] * s1
+    lin0 = (-(M[0, 0] * dxr0 + M[0, 1] * dxr1 + M[0, 2] * rates[0] + M[0, 3] * rates[1])
+            + Phi[0, 0] * s0 + Phi[0, 1] * s1)
+    lin1 = (-(M[1, 0] * dxr0 + M[1, 1] * dxr1 + M[1, 2] * rates[0] + M[1, 3] * rates[1])
+            + Phi[1, 0] * s0 + Phi[1, 1] * s1)
     ps0 = P2[0, 0] * s0 + P2[0, 1] * s1
     ps1 = P2[1, 0] * s0 + P2[1, 1] * s1
     g = rho / (math.sqrt(ps0 * ps0 + ps1 * ps1) + delta)

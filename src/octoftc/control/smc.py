@@ -112,7 +112,8 @@ def _designs(qi, phii, rhoi, deltai, qo, phio, rhoo, deltao) -> Designs:
                           f"for these gains ({exc}); use moderate positive Q entries", field="controller") from None
     for lp in d:
         if not (np.all(np.isfinite(lp.M)) and np.all(np.isfinite(lp.P2))):
-            raise ConfigError(f"field 'controller.{lp.name}': the design gave non-finite gains (Q = {list(np.diag(lp.Q))}); "
+            raise ConfigError(f"field 'controller.{lp.name}': the design gave non-finite gains (Q = "
+                              f"{list(np.diag(lp.Q))}); "
                               "use moderate positive Q entries", field=f"controller.{lp.name}.Q")
         for a in (lp.M, lp.Phi, lp.P2, lp.S, lp.P, lp.A11_hat, lp.S_r):
             a.setflags(write=False)

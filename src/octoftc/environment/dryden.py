@@ -370,7 +370,8 @@ def _blocks(spec: DrydenSpec) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]
     # u: x' = (-x + Ku n_u) / Tu, u = x
     Au = np.array([[-1.0 / c["Tu"]]])
     Bu = np.array([[c["Ku"] / c["Tu"]]])
-    Cu = np.zeros((6, 1)); Cu[0, 0] = 1.0
+    Cu = np.zeros((6, 1))
+    Cu[0, 0] = 1.0
 
     def lead_lag_rate(K, a, T, Tg, sgn, row_lin, row_rate):
         # K (1 + a s)/(1 + T s)^2 = K [(a/T)/(1 + T s) + (1 - a/T)/(1 + T s)^2]
@@ -390,7 +391,8 @@ def _blocks(spec: DrydenSpec) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]
     blk_w = lead_lag_rate(c["Kw"], c["aw"], c["Tw"], c["Tq"], S_Q, 2, 4)
     Ap = np.array([[-1.0 / c["Tp"]]])
     Bp = np.array([[c["Kp"] / c["Tp"]]])
-    Cp = np.zeros((6, 1)); Cp[3, 0] = 1.0
+    Cp = np.zeros((6, 1))
+    Cp[3, 0] = 1.0
     return [(Au, Bu, Cu), blk_v, blk_w, (Ap, Bp, Cp)]
 
 

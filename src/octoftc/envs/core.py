@@ -206,7 +206,8 @@ class Core:
         faults = draw_faults(self.dist, rng)
         seed = int(rng.integers(0, SEED_MAX))
         if sim_seed is not None:
-            if isinstance(sim_seed, bool) or not isinstance(sim_seed, (int, np.integer)) or not 0 <= sim_seed <= SEED_MAX:
+            if (isinstance(sim_seed, bool) or not isinstance(sim_seed, (int, np.integer))
+                    or not 0 <= sim_seed <= SEED_MAX):
                 raise ConfigError(f"options['sim_seed'] = {sim_seed!r}: must be an integer in [0, 2^63 - 1]",
                                   field="sim_seed", value=sim_seed)
             seed = int(sim_seed)

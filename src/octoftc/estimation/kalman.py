@@ -80,7 +80,8 @@ from pydantic import ConfigDict, Field
 
 from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
-from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
+from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision,
+                       reset_decision)
 from .residual import (FrontParams, FrontState, TotalLossTestConfig, build_front, front_step, init_front,
                        isolation_fits, reset_front, TotalLossParams, TotalLossState, build_total_loss, init_total_loss,
                        reset_total_loss, total_loss_test, total_loss_variance)
@@ -205,7 +206,8 @@ def init_state(params: Params) -> State:
     n = params.front.B.shape[1]
     z = np.zeros(n, np.int64)
     return State(init_front(params.front), init_decision(params.dec, n), np.ones(n), params.p0 * np.eye(n),
-                 np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2), np.zeros(4), np.zeros(4),
+                 np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2),
+                 np.zeros(4), np.zeros(4),
                  np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4),
                  np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64),
                  init_total_loss(params.tl, n), np.zeros(1, np.int64))

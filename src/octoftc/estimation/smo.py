@@ -43,7 +43,8 @@ from pydantic import ConfigDict, Field
 
 from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
-from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
+from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision,
+                       reset_decision)
 from .residual import (TotalLossParams, TotalLossState, TotalLossTestConfig, build_total_loss, init_total_loss,
                        isolation_fits, reset_total_loss, total_loss_test, total_loss_variance)
 
@@ -76,7 +77,8 @@ class Config(TotalLossTestConfig):
     glr_slow_threshold: float = _f(0.0, 1e9, 1.6, "chi-square of the slow nu_eq to isolate a rotor")
     isolation_dwell_s: float = _f(0.0, 1.0, 0.004, "persistence of the isolation test [s]", lo_open=False)
     tau_adapt_s: float = _f(0.0, 10.0, 0.004, "time constant of the adaptive law of the isolated rotor [s]")
-    lock_s: float = _f(0.0, 10.0, 0.1, "after a rotor is isolated, no other one is for this long (one fault at a time) [s]",
+    lock_s: float = _f(0.0, 10.0, 0.1, "after a rotor is isolated, no other one is for this long (one fault at a time) "
+                                       "[s]",
                        lo_open=False)
     tau_track_s: float = _f(0.0, 100.0, 0.1, "time constant of the adaptive law once a rotor is isolated [s]")
     tau_bias_s: float = _f(0.0, 100.0, 1.0, "time constant of the bias (wind) estimate of nu_eq [s]")
@@ -162,7 +164,8 @@ def init_state(params: Params) -> State:
     z4 = lambda: np.zeros(4)  # noqa: E731
     zi = np.zeros(n, np.int64)
     return State(z4(), z4(), z4(), z4(), z4(), z4(), 1.0 / params.r2, z4(), z4(), np.ones(n), np.zeros(n),
-                 np.zeros(n), np.zeros(n), np.zeros(n), zi.copy(), zi.copy(), zi.copy(), np.zeros(1, np.int64), np.zeros(2, np.int64), np.zeros(2),
+                 np.zeros(n), np.zeros(n), np.zeros(n), zi.copy(), zi.copy(), zi.copy(), np.zeros(1, np.int64),
+                 np.zeros(2, np.int64), np.zeros(2),
                  init_decision(params.dec, n), z4(), init_total_loss(params.tl, n))
 
 

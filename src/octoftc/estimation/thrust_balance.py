@@ -29,7 +29,8 @@ import numpy as np
 from pydantic import ConfigDict, Field
 
 from .._numba import kernel
-from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
+from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision,
+                       reset_decision)
 
 KIND = "thrust-balance"
 
@@ -76,7 +77,8 @@ class State(NamedTuple):
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
     return Params(dt / (dt + config.tau_s), dt / (dt + config.tau_telemetry_s), config.balance_on, config.balance_off,
-                  config.min_motors, int(round(config.telemetry_delay_s / dt)), int(vehicle.n_rotors), build_decision(config.decision, dt))
+                  config.min_motors, int(round(config.telemetry_delay_s / dt)), int(vehicle.n_rotors),
+                  build_decision(config.decision, dt))
 
 
 def init_state(params: Params) -> State:

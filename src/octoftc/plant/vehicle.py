@@ -169,7 +169,8 @@ def _expand(data: dict) -> dict:
         unknown = set(ring) - {"count", "first_azimuth_deg", "step_deg", "first_spin"}
         if unknown:
             k = sorted(unknown)[0]
-            raise ConfigError(f"field 'ring.{k}': unknown key (allowed: count, first_azimuth_deg, step_deg, first_spin)",
+            raise ConfigError(f"field 'ring.{k}': unknown key (allowed: count, first_azimuth_deg, step_deg, "
+                              "first_spin)",
                               field=f"ring.{k}")
         def num(key, conv, default=None):
             if key not in ring and default is None:

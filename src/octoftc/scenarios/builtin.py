@@ -97,7 +97,8 @@ def builtin_names() -> list[str]:
     names = []
     for c in TABLE4:
         names += [c, f"{c}-paper"]
-    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *RELAXED, *AUTO, *HEXA]
+    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM,
+                    *RELAXED, *AUTO, *HEXA]
 
 
 def _spin(name: str, table: dict = SPIN) -> Scenario:

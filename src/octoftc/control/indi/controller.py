@@ -37,7 +37,7 @@ import math
 from typing import Literal, NamedTuple
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from ..._numba import kernel
 from ...errors import ConfigError, ShapeError
