@@ -8,11 +8,10 @@ Public API for users who bring their own controller::
     xdot = octoftc.state_derivative(x, u, veh)      # eq. (6), 12-vector
 """
 
+from ._version import __version__
 from .errors import ConfigError, DivergenceError, OctoftcError, ShapeError
 from .plant import (STATE_NAMES, STATE_UNITS, Vehicle, effectiveness_matrix, hover_trim, load_vehicle,
                     state_derivative, vehicle_presets)
-
-__version__ = "0.1.0"
 
 __all__ = ["load_vehicle", "effectiveness_matrix", "state_derivative", "hover_trim", "Vehicle",
            "vehicle_presets", "STATE_NAMES", "STATE_UNITS", "ConfigError", "ShapeError", "DivergenceError",

@@ -3,7 +3,8 @@ x fault set x onset x seed, flown through the sweep machinery (:func:`run_sweep`
 report (``DIR/report.md`` with figures in ``DIR/figures``) computed from the Parquet rows.
 
 A controller *name* is a documented set of scenario changes applied to the base scenario
-(``case1`` by default): :data:`CONTROLLER_PRESETS`. A new kind is one line there.
+(``case1`` by default): :data:`~octoftc.campaign.presets.CONTROLLER_PRESETS` (re-exported here).
+A new kind is one line there.
 
     from octoftc.campaign.compare import build_compare_spec, run_compare
     if __name__ == "__main__":
@@ -14,43 +15,11 @@ A controller *name* is a documented set of scenario changes applied to the base 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError
+from .presets import CONTROLLER_PRESETS, ControllerPreset  # noqa: F401  (the table's home: presets.py)
 
-
-@dataclass(frozen=True)
-class ControllerPreset:
-    """A controller of the comparison: the scenario changes that select it.
-
-    ``changes``: dotted keys set one field (``allocation.weighting``); a stage key with a
-    table (``{"controller": {"kind": "px4"}}``) replaces that whole stage table, its other
-    fields at the kind's defaults (see :func:`octoftc.campaign.spec.apply_changes`)."""
-
-    changes: dict = field(default_factory=dict)
-    description: str = ""
-
-
-def _paper_option() -> dict:
-    from ..scenarios.builtin import PAPER_OPTION
-
-    return dict(PAPER_OPTION)
-
-
-#: name -> the scenario changes of that controller (applied to the base scenario, ``case1``).
-#: Pairings as docs/baselines.md: PX4's cascade with its sequential-desaturation allocator,
-#: INDI with weighted least squares.
-CONTROLLER_PRESETS: dict[str, ControllerPreset] = {
-    "smc": ControllerPreset({}, "the sliding-mode controller with the defaults (joint allocation)"),
-    "smc-paper": ControllerPreset(_paper_option(), "the sliding-mode controller with the paper option "
-                                  "(printed structure: position outer form, block allocation, printed weighting, "
-                                  "two-rotor axis roll)"),
-    "px4": ControllerPreset({"controller": {"kind": "px4"}, "allocation": {"kind": "seqdesat"}},
-                            "the PX4 cascade with PX4's sequential-desaturation allocator"),
-    "indi": ControllerPreset({"controller": {"kind": "indi"}, "allocation": {"kind": "wls"}},
-                             "INDI (Smeur et al. 2016) with weighted-least-squares allocation"),
-}
 
 #: Wind presets from mildest to most severe (the wind-severity curve's axis).
 WIND_ORDER = ("none", "paper-indoor", "light", "moderate", "severe")

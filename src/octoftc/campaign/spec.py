@@ -14,7 +14,7 @@ A campaign flies every combination of
 
 and, for a comparison (``octoftc compare``, :mod:`octoftc.campaign.compare`), two outer axes:
 
-* a *controller*: a named set of scenario changes (:data:`~octoftc.campaign.compare.CONTROLLER_PRESETS`,
+* a *controller*: a named set of scenario changes (:data:`~octoftc.campaign.presets.CONTROLLER_PRESETS`,
   e.g. ``px4`` = ``controller.kind px4`` + ``allocation.kind seqdesat``); the changes are
   stored in the spec (:attr:`SweepSpec.controller_changes`), so the workers and ``--resume``
   never depend on the table's current contents;
@@ -384,7 +384,7 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
     stored spec); None = resolve ``scenario`` (read its file) now.
 
     Comparison axes (``octoftc compare``): ``controllers`` (names, comma separated or a
-    list; each must be in :data:`octoftc.campaign.compare.CONTROLLER_PRESETS`, or in
+    list; each must be in :data:`octoftc.campaign.presets.CONTROLLER_PRESETS`, or in
     ``controller_changes``, the stored changes of a spec being resumed) and ``winds`` (wind
     presets). None or empty: no such axis (``octoftc sweep``). ``start``: the runs'
     ``initial.state`` (None = the scenario's); a non-level start needs the faults at t = 0.
@@ -525,7 +525,7 @@ def _names(option: str, value) -> list[str]:
 def _controllers(value, stored: dict | None) -> tuple[list[str], dict[str, dict]]:
     """Controller names and their scenario changes: from the stored spec (resume) if it
     names them, else from the preset table."""
-    from .compare import CONTROLLER_PRESETS
+    from .presets import CONTROLLER_PRESETS
 
     names = _names("--controllers", value)
     changes = {}

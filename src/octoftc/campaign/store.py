@@ -146,7 +146,7 @@ class ResultStore:
         return data
 
     def write_manifest(self, spec) -> None:
-        from .. import __version__
+        from .._version import __version__
         from ..scenarios.schema import scenario_digest
 
         self.out.mkdir(parents=True, exist_ok=True)
