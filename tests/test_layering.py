@@ -166,8 +166,8 @@ def test_the_graph_sees_module_level_and_function_local_imports():
     assert "octoftc.errors" in graph["octoftc.cli.run"]
     # inside a function: `octoftc run` imports the engine only when it flies
     assert "octoftc.sim.engine" in graph["octoftc.cli.run"]
-    # the package root's imports
-    assert {"octoftc.plant", "octoftc.errors", "octoftc._version"} <= graph["octoftc"]
+    # `from . import x` of a submodule inside a function (the root package's lazy names)
+    assert {"octoftc.api", "octoftc.plant", "octoftc.errors"} <= graph["octoftc"]
     # `from .x import name` of a name defined in x (not a module): an edge to x
     assert "octoftc.campaign.presets" in graph["octoftc.campaign.spec"]
     # the registration edges are the documented exception, and only they are dropped
