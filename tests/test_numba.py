@@ -2,13 +2,34 @@
 
 from __future__ import annotations
 
+import os
 from typing import NamedTuple
 
 import numpy as np
 import pytest
 from numba.extending import overload
 
-from octoftc._numba import JIT_DISABLED, borrowed, inline_kernel, kernel
+from octoftc._numba import JIT_DISABLED, NUMBA_TESTED, PATCH_PROBLEMS, borrowed, inline_kernel, kernel
+
+
+def test_numba_is_a_release_the_patches_are_tested_on():
+    """octoftc/_numba.py patches Numba internals (the borrowed alias, the one-memo inline copy):
+    another release must be checked before it is used, not trusted silently."""
+    import numba
+
+    release = ".".join(numba.__version__.split(".")[:2])
+    assert release in NUMBA_TESTED, (
+        f"numba {numba.__version__} is not a release the patches of octoftc/_numba.py are tested on "
+        f"({', '.join(NUMBA_TESTED)}; pyproject.toml pins them): run tests/test_numba.py and "
+        "tests/sim/test_conformance.py on it, then widen NUMBA_TESTED and the pin")
+
+
+def test_every_numba_patch_applies():
+    """A patch that no longer applies fails here with the reason, instead of silently changing
+    what the loop compiles to (or how long it takes)."""
+    if JIT_DISABLED:
+        pytest.skip("the patches apply to compiled code; NUMBA_DISABLE_JIT=1 compiles nothing")
+    assert not PATCH_PROBLEMS, "patches of Numba internals that do not apply: " + "; ".join(PATCH_PROBLEMS)
 
 
 class _Inner(NamedTuple):
@@ -176,10 +197,12 @@ def test_an_inlined_many_block_function_compiles_to_the_python_result_and_copies
     from numba.core import inline_closurecall as icc
     from numba.core import ir
 
-    from octoftc._numba import INLINE_COPY_WITH_ONE_MEMO
+    from octoftc._numba import INLINE_COPY_WITH_ONE_MEMO, PATCH_PROBLEMS
 
-    if not INLINE_COPY_WITH_ONE_MEMO:
+    if os.environ.get("OCTOFTC_NUMBA_INLINE_COPY", "1") in ("0", ""):
         pytest.skip("turned off with OCTOFTC_NUMBA_INLINE_COPY=0")
+    assert INLINE_COPY_WITH_ONE_MEMO, ("the one-memo inline copy (octoftc/_numba.py) is not installed: "
+                                       + "; ".join(PATCH_PROBLEMS))
     assert icc.InlineWorker.inline_ir._octoftc_one_memo
     callee = numba.njit(inline="always")(_branchy)  # not cached: compiled here, so the copies are seen
 

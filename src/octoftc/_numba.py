@@ -24,6 +24,14 @@ import numba
 
 JIT_DISABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
 
+#: The Numba releases (major.minor) whose internals the patches below are written for and tested on
+#: (tests/test_numba.py fails on any other); pyproject.toml pins numba to them. To move on: run
+#: tests/test_numba.py and tests/sim/test_conformance.py on the new release, then widen both.
+NUMBA_TESTED = ("0.68",)
+
+#: Why a patch of Numba's internals could not be applied (empty when every one is), filled in below.
+PATCH_PROBLEMS: list[str] = []
+
 
 @lru_cache(maxsize=1)
 def _source_digest() -> str:
@@ -131,7 +139,11 @@ if not JIT_DISABLED:
         # fresh local that nobody reads, and removes it (seen: the FDI report never written).
         ir_utils._add_alias(lhs, args[0].name, alias_map, arg_aliases)
 
-    ir_utils.alias_func_extensions[("borrowed", __name__)] = _borrowed_aliases
+    if isinstance(getattr(ir_utils, "alias_func_extensions", None), dict) and hasattr(ir_utils, "_add_alias"):
+        ir_utils.alias_func_extensions[("borrowed", __name__)] = _borrowed_aliases
+    else:  # the loop would compile, but its inlined stages' writes could be dropped: tests/test_numba.py fails
+        PATCH_PROBLEMS.append(f"numba {numba.__version__}: numba.core.ir_utils has no alias_func_extensions dict or "
+                              "no _add_alias, so borrowed()'s alias cannot be registered")
 
 
 def _install_inline_copy_with_one_memo() -> bool:
@@ -160,8 +172,14 @@ def _install_inline_copy_with_one_memo() -> bool:
 
     worker = getattr(icc, "InlineWorker", None)
     original = getattr(worker, "inline_ir", None)
-    if original is None or getattr(original, "_octoftc_one_memo", False) or getattr(icc, "copy", None) is not _copy:
-        return bool(getattr(original, "_octoftc_one_memo", False))
+    if getattr(original, "_octoftc_one_memo", False):
+        return True
+    if original is None or getattr(icc, "copy", None) is not _copy:
+        PATCH_PROBLEMS.append(f"numba {numba.__version__}: numba.core.inline_closurecall "
+                              + ("has no InlineWorker.inline_ir" if original is None else
+                                 "no longer uses the copy module") + ", so the one-memo inline copy is not installed "
+                              "(compiles are slower, results unchanged)")
+        return False
 
     class _OneMemoCopy:
         """``copy`` for one ``inline_ir`` call: ``deepcopy`` with a shared memo."""
