@@ -14,7 +14,12 @@ import typer
 
 from ..errors import ConfigError, OutputError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+# rich_markup_mode=None: Click's plain help, which refills each paragraph of a docstring to the
+# terminal's width. Rich's (Typer's default) kept the docstrings' hard line breaks and wrapped
+# each line again (lines broken mid-sentence at 80 columns), read "[s]" and "[default: 1]" in
+# the help texts as markup and dropped them, and cost 0.2 s of imports on every start
+# (tests/cli/test_cli_help.py).
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Fault-tolerant sliding-mode flight control of multirotor UAVs (octoftc).")
 
 
