@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
 from ..errors import ConfigError
@@ -16,11 +15,11 @@ from . import EXIT_DIVERGED, EXIT_INTERRUPTED, app, fail_invalid, resolve
 @app.command()
 def cases() -> None:
     """List the built-in scenarios (Table 4 cases, paper option, demonstrations)."""
-    from ..scenarios.builtin import builtin_names, builtin_scenario
+    from ..scenarios.builtin import builtin_names, builtin_summary
 
-    for name in builtin_names():
-        sc = builtin_scenario(name)
-        typer.echo(f"{name:15s} W = {sc.faults.effectiveness}  {sc.description}")
+    for name in builtin_names():  # from the tables: builds no scenario, imports no stage (issue 23)
+        w, description = builtin_summary(name)
+        typer.echo(f"{name:15s} W = {w}  {description}")
 
 
 def check_design(sc) -> None:
@@ -180,6 +179,8 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="out
 def design(scenario: str = typer.Argument("case1", help="scenario whose controller to design"),
            as_json: bool = typer.Option(False, "--json", help="print JSON")) -> None:
     """Print M, P2, Phi and the eigenvalues of A11_hat for the inner and outer loops (Table 3)."""
+    import numpy as np
+
     from ..control.smc import designs
 
     try:

@@ -5,13 +5,15 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
-import numpy as np
 import typer
 
 from ..errors import ConfigError, OutputError
 from . import app, fail_invalid, fail_output
+
+if TYPE_CHECKING:  # numpy is imported where it is used: `octoftc --help` does not load it
+    import numpy as np
 
 CSV_COLUMNS = ("t_s", "u_mps", "v_mps", "w_mps", "p_radps", "q_radps", "r_radps")
 #: Largest record the command will hold in memory (samples).
@@ -56,6 +58,8 @@ def atomic_write(path: Path, write) -> None:
 
 def write_csv(path: Path, t: np.ndarray, y: np.ndarray) -> None:
     """Write ``t`` (N,) and ``y`` (N, 6) with the header :data:`CSV_COLUMNS`."""
+    import numpy as np
+
     data = np.column_stack([t, y])
     np.savetxt(path, data, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.12g")
 
@@ -63,6 +67,7 @@ def write_csv(path: Path, t: np.ndarray, y: np.ndarray) -> None:
 def plot_wind(path: Path, t: np.ndarray, y: np.ndarray, title: str) -> None:
     """Six panels like the paper's Fig. 3: u, v, w [m/s] left, p, q, r [deg/s] right."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -90,6 +95,8 @@ def plot_wind(path: Path, t: np.ndarray, y: np.ndarray, title: str) -> None:
 
 
 def summary_lines(spec, y: np.ndarray) -> list[str]:
+    import numpy as np
+
     from ..environment.dryden import dryden_variance
 
     sig = np.sqrt(dryden_variance(spec))
@@ -123,6 +130,8 @@ def wind(
     plot: Optional[Path] = typer.Option(None, "--plot", help="figure file (.png, .pdf, .svg)"),
 ) -> None:
     """Sample Dryden turbulence (u, v, w, p, q, r) and print sigma and peaks."""
+    import numpy as np
+
     from ..environment.dryden import dryden_preset, simulate_dryden
 
     try:

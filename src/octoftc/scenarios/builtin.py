@@ -147,12 +147,38 @@ def builtin_scenario(name: str) -> Scenario:
         sc = sc.with_(geometry="printed")
     elif name == "case4-clip":
         sc = sc.with_(**{"allocation.redistribute": False})
-    return sc.with_(name=name, description=sc.description + {
-        "-paper": " -- paper option (printed structure)", "-literal": " -- E7 read literally (no reference in s)",
-        "-printed": " -- printed B_Omega of eq. (7) (E3)",
-        "-clip": " -- plain clipping at zero speed, no redistribution (E3, D5)",
-        "-paper-jr0": " -- paper option on storm8 with J_r = 0 (the D9 wobble)",
-        "-jr0": " -- defaults on storm8 with J_r = 0"}.get(name[len(base):], ""))
+    return sc.with_(name=name, description=sc.description + _SUFFIX.get(name[len(base):], ""))
+
+
+#: The description's tail of a Table 4 variant, by the name's suffix.
+_SUFFIX = {"-paper": " -- paper option (printed structure)", "-literal": " -- E7 read literally (no reference in s)",
+           "-printed": " -- printed B_Omega of eq. (7) (E3)",
+           "-clip": " -- plain clipping at zero speed, no redistribution (E3, D5)",
+           "-paper-jr0": " -- paper option on storm8 with J_r = 0 (the D9 wobble)",
+           "-jr0": " -- defaults on storm8 with J_r = 0"}
+
+
+def builtin_summary(name: str) -> tuple[list[float], str]:
+    """``(faults.effectiveness, description)`` of a built-in, read from the tables above without
+    building the scenario: ``octoftc cases`` lists them without importing the stages' kinds (and
+    so Numba). ``tests/cli/test_startup.py`` checks it against :func:`builtin_scenario`."""
+    from ..errors import ConfigError
+
+    if name not in builtin_names():
+        raise ConfigError(f"unknown scenario {name!r}; built-ins: {', '.join(builtin_names())} (or a .toml file)",
+                          field="scenario", value=name)
+    for table in (SPIN, SPIN_TRIM, RELAXED, HEXA):
+        if name in table:
+            _, w, desc = table[name]
+            return [float(v) for v in w], desc
+    if name in AUTO:
+        from ..plant.vehicle import load_vehicle
+
+        vehicle, _, desc = AUTO[name]
+        return [1.0] * load_vehicle(vehicle).n_rotors, desc  # the events fail rotors in flight
+    base = name.split("-")[0]
+    case = _case(base)
+    return case["faults"]["effectiveness"], case["description"] + _SUFFIX.get(name[len(base):], "")
 
 
 def resolve_scenario(name_or_path: str) -> Scenario:
