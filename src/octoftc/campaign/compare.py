@@ -3,7 +3,8 @@ x fault set x onset x seed, flown through the sweep machinery (:func:`run_sweep`
 report (``DIR/report.md`` with figures in ``DIR/figures``) computed from the Parquet rows.
 
 A controller *name* is a documented set of scenario changes applied to the base scenario
-(``case1`` by default): :data:`CONTROLLER_PRESETS`. A new kind is one line there.
+(``case1`` by default): :data:`~octoftc.campaign.presets.CONTROLLER_PRESETS` (re-exported here).
+A new kind is one line there.
 
     from octoftc.campaign.compare import build_compare_spec, run_compare
     if __name__ == "__main__":
@@ -14,43 +15,11 @@ A controller *name* is a documented set of scenario changes applied to the base 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError
+from .presets import CONTROLLER_PRESETS, ControllerPreset  # noqa: F401  (the table's home: presets.py)
 
-
-@dataclass(frozen=True)
-class ControllerPreset:
-    """A controller of the comparison: the scenario changes that select it.
-
-    ``changes``: dotted keys set one field (``allocation.weighting``); a stage key with a
-    table (``{"controller": {"kind": "px4"}}``) replaces that whole stage table, its other
-    fields at the kind's defaults (see :func:`octoftc.campaign.spec.apply_changes`)."""
-
-    changes: dict = field(default_factory=dict)
-    description: str = ""
-
-
-def _paper_option() -> dict:
-    from ..scenarios.builtin import PAPER_OPTION
-
-    return dict(PAPER_OPTION)
-
-
-#: name -> the scenario changes of that controller (applied to the base scenario, ``case1``).
-#: Pairings as docs/baselines.md: PX4's cascade with its sequential-desaturation allocator,
-#: INDI with weighted least squares.
-CONTROLLER_PRESETS: dict[str, ControllerPreset] = {
-    "smc": ControllerPreset({}, "the sliding-mode controller with the defaults (joint allocation)"),
-    "smc-paper": ControllerPreset(_paper_option(), "the sliding-mode controller with the paper option "
-                                  "(printed structure: position outer form, block allocation, printed weighting, "
-                                  "two-rotor axis roll)"),
-    "px4": ControllerPreset({"controller": {"kind": "px4"}, "allocation": {"kind": "seqdesat"}},
-                            "the PX4 cascade with PX4's sequential-desaturation allocator"),
-    "indi": ControllerPreset({"controller": {"kind": "indi"}, "allocation": {"kind": "wls"}},
-                             "INDI (Smeur et al. 2016) with weighted-least-squares allocation"),
-}
 
 #: Wind presets from mildest to most severe (the wind-severity curve's axis).
 WIND_ORDER = ("none", "paper-indoor", "light", "moderate", "severe")
@@ -285,7 +254,8 @@ def _rms_wins(o, b: str, ref: str, where: str = "") -> list[str]:
                 f"{ob.loc[s, 'rms_median_m']:.4f} m against {orf.loc[s, 'rms_median_m']:.4f} m." for s in better]
     ratio = float(np.median([ob.loc[s, "rms_median_m"] / orf.loc[s, "rms_median_m"] for s in better]))
     return [f"{pre}{b}** tracks {len(better)} of the {len(both)} sets both fly more closely than **{ref}** "
-            f"(median ratio of the position RMS {ratio:.2g}; median {float(np.median(ob.loc[better, 'rms_median_m'])):.4f} m "
+            f"(median ratio of the position RMS {ratio:.2g}; median "
+            f"{float(np.median(ob.loc[better, 'rms_median_m'])):.4f} m "
             f"against {float(np.median(orf.loc[better, 'rms_median_m'])):.4f} m), e.g. {_list(better, 6)}."]
 
 
@@ -370,7 +340,8 @@ def fig_rms_by_set(df, path: Path, max_sets: int = 24) -> Path | None:
     for x, c in failed:
         ax.scatter([x], [lo], marker="x", color=col[c], s=40, zorder=4, clip_on=False)
     ax.plot([], [], "kx", label="runs diverged (at the axis)")
-    ax.set_xticks(range(len(sets)), sets, rotation=45 if len(sets) > 6 else 0, ha="right" if len(sets) > 6 else "center")
+    ax.set_xticks(range(len(sets)), sets, rotation=45 if len(sets) > 6 else 0,
+                  ha="right" if len(sets) > 6 else "center")
     ax.set_ylabel("position RMS error [m] (completed runs)")
     ax.set_title(f"Position RMS error per set, spread over seeds ({reference_wind(df)} wind)")
     ax.legend(fontsize=8, ncol=min(5, n + 1))
@@ -394,8 +365,8 @@ def fig_wind_curve(df, path: Path) -> Path:
     ax.set_xlabel("wind preset")
     ax.set_ylabel("runs completed [%]")
     ax.set_ylim(-3, 105)
-    ax.set_title("Wind severity: " + (f"Cases {', '.join(s[4:] for s in sets)}" if all(s.startswith("case") for s in sets)
-                                       else f"{len(sets)} sets"))
+    cases = all(s.startswith("case") for s in sets)
+    ax.set_title("Wind severity: " + (f"Cases {', '.join(s[4:] for s in sets)}" if cases else f"{len(sets)} sets"))
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
