@@ -98,7 +98,8 @@ def run_figures(res, fig_dir: Path) -> list[Path]:
     axs[1].set_xlabel("t [s]")
     for ax in axs:
         ax.grid(alpha=0.3)
-    what = "switching functions" if n_in == "inner s" else f"{n_in}, {n_out} (controller {res.scenario.controller.kind})"
+    what = ("switching functions" if n_in == "inner s"
+            else f"{n_in}, {n_out} (controller {res.scenario.controller.kind})")
     paths.append(_save(fig, f"{title}: {what}", fig_dir / "switching.png"))
 
     n = res.vehicle.n_rotors

@@ -14,7 +14,7 @@ A campaign flies every combination of
 
 and, for a comparison (``octoftc compare``, :mod:`octoftc.campaign.compare`), two outer axes:
 
-* a *controller*: a named set of scenario changes (:data:`~octoftc.campaign.compare.CONTROLLER_PRESETS`,
+* a *controller*: a named set of scenario changes (:data:`~octoftc.campaign.presets.CONTROLLER_PRESETS`,
   e.g. ``px4`` = ``controller.kind px4`` + ``allocation.kind seqdesat``); the changes are
   stored in the spec (:attr:`SweepSpec.controller_changes`), so the workers and ``--resume``
   never depend on the table's current contents;
@@ -296,7 +296,8 @@ class SweepSpec(BaseModel):
             from ..scenarios.schema import FaultEvent
 
             failed = [i for i, v in enumerate(run.w) if v < 1.0]
-            ev = [FaultEvent(rotor=i + 1, onset_s=float(run.onset_s + k * self.sequence_s), effectiveness=float(run.w[i]))
+            ev = [FaultEvent(rotor=i + 1, onset_s=float(run.onset_s + k * self.sequence_s),
+                             effectiveness=float(run.w[i]))
                   for k, i in enumerate(failed)]
             faults = b.faults.model_copy(update={"effectiveness": [1.0] * len(run.w), "events": ev})
         else:
@@ -391,7 +392,7 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
     stored spec); None = resolve ``scenario`` (read its file) now.
 
     Comparison axes (``octoftc compare``): ``controllers`` (names, comma separated or a
-    list; each must be in :data:`octoftc.campaign.compare.CONTROLLER_PRESETS`, or in
+    list; each must be in :data:`octoftc.campaign.presets.CONTROLLER_PRESETS`, or in
     ``controller_changes``, the stored changes of a spec being resumed) and ``winds`` (wind
     presets). None or empty: no such axis (``octoftc sweep``). ``start``: the runs'
     ``initial.state`` (None = the scenario's); a non-level start needs the faults at t = 0.
@@ -549,7 +550,7 @@ def _names(option: str, value) -> list[str]:
 def _controllers(value, stored: dict | None) -> tuple[list[str], dict[str, dict]]:
     """Controller names and their scenario changes: from the stored spec (resume) if it
     names them, else from the preset table."""
-    from .compare import CONTROLLER_PRESETS
+    from .presets import CONTROLLER_PRESETS
 
     names = _names("--controllers", value)
     changes = {}

@@ -164,6 +164,11 @@ class Core:
         # the vehicles and their one typed list
         self.m = int(num_envs)
         self.sims = [E.Simulator(self.base_scenario) for _ in range(self.m)]
+        if self.sims[0].prepared.table is not None:  # the vector step does not serve the loop's pauses
+            raise ConfigError("the Gymnasium environments fly without in-flight reconfiguration: a controller or "
+                              "allocator that follows the report, or modes.select = 'trim', is not supported here "
+                              "(fly it with octoftc.sim.engine.Simulator)", field="modes.select",
+                              value=self.base_scenario.modes.select)
         for i, s in enumerate(self.sims):  # a result describes the episode flown (its faults, its seed)
             s.result_scenario = (lambda i=i: self.episode_scenario(i) if self.episode[i] is not None
                                  else self.base_scenario)
@@ -237,7 +242,8 @@ class Core:
         faults = draw_faults(self.dist, rng)
         seed = int(rng.integers(0, SEED_MAX))
         if sim_seed is not None:
-            if isinstance(sim_seed, bool) or not isinstance(sim_seed, (int, np.integer)) or not 0 <= sim_seed <= SEED_MAX:
+            if (isinstance(sim_seed, bool) or not isinstance(sim_seed, (int, np.integer))
+                    or not 0 <= sim_seed <= SEED_MAX):
                 raise ConfigError(f"options['sim_seed'] = {sim_seed!r}: must be an integer in [0, 2^63 - 1]",
                                   field="sim_seed", value=sim_seed)
             seed = int(sim_seed)
@@ -249,10 +255,7 @@ class Core:
         _copy_into(L.FaultParams(*faults), c.lp.F, "lp.F")
         sc = self.base_scenario
         cm, fm, am = prep.modules
-        if sc.fdi.kind == "oracle":
-            fp = fm.build(sc.fdi, prep.vehicle, sc.dt_s, np.asarray(c.lp.P.B), faults=c.lp.F, mode_hint=(None, -1))
-        else:
-            fp = fm.build(sc.fdi, prep.vehicle, sc.dt_s, np.asarray(c.lp.P.B))
+        fp = E.build_fdi(fm, sc.fdi, prep.vehicle, sc.dt_s, np.asarray(c.lp.P.B), c.lp.F)
         _copy_into(fp, c.fp, "fp")
         _copy_into(E._new_state(prep, seed), c.ls, "ls")
         _copy_into(cm.init_state(c.cp), c.cs, "cs")

@@ -8,17 +8,14 @@ bit for bit. The reference of every field is ``docs/scenarios.md``.
 
 from __future__ import annotations
 
-import math
 import re
 import tomllib
-import types
-import typing
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Literal
 
 import tomli_w
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAsAny, Strict, ValidationError,
-                      ValidationInfo, field_validator, model_validator)
+from pydantic import (ConfigDict, Field, SerializeAsAny, Strict, ValidationError,
+                      field_validator, model_validator)
 
 from ..errors import ConfigError, config_error_from_pydantic, read_text_file
 from ..plant.vehicle import RotorSpeedLimit, Vehicle
@@ -230,8 +227,17 @@ class Scenario(_Model):
 
     def with_(self, **changes) -> "Scenario":
         """A validated copy with top-level fields or dotted sub-fields changed, e.g.
-        ``sc.with_(seed=3, **{"wind.enabled": False})``."""
+        ``sc.with_(seed=3, **{"wind.enabled": False})``. A new controller table whose kind pairs
+        with another allocator (hook ``DEFAULT_ALLOCATION``) takes it when no allocation is named
+        in ``changes`` and this scenario's is the plain default (``joint``)."""
         data = self.model_dump()
+        ctl = changes.get("controller")
+        if ctl is not None and not any(k == "allocation" or k.startswith("allocation.") for k in changes):
+            kind = ctl.get("kind", "smc") if isinstance(ctl, dict) else getattr(ctl, "kind", "smc")
+            from ..sim.registry import default_allocation
+
+            if default_allocation(kind) is not None and data["allocation"] == _default("allocation").model_dump():
+                data.pop("allocation")  # parse_scenario takes the kind's pairing
         for key, val in changes.items():
             parts = key.split(".")
             d = data
@@ -246,6 +252,14 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
         from ..sim.registry import parse_stage
 
         data = dict(data)
+        if "allocation" not in data:  # a controller kind may pair with its own allocator (hook DEFAULT_ALLOCATION)
+            from ..sim.registry import default_allocation
+
+            ctl = data.get("controller") or {}
+            kind = ctl.get("kind", "smc") if isinstance(ctl, dict) else getattr(ctl, "kind", "smc")
+            alloc = default_allocation(kind) if isinstance(kind, str) else None
+            if alloc is not None:
+                data["allocation"] = {"kind": alloc}
         for stage in ("controller", "fdi", "allocation"):  # the kind's own table names the exact field
             if stage in data:
                 if stage == "controller":
@@ -282,9 +296,6 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
                           "'trim-subset' re-decides the mode and axis for its subset and always keeps a pair's own "
                           "axis; use two_rotor_axis = 'pair' or another allocation.kind",
                           field="modes.two_rotor_axis", value="roll")
-    if sc.modes.select == "trim" and sc.fdi.kind != "oracle":
-        raise ConfigError(f"invalid {source}:\n  field 'modes.select' = 'trim': the trim-aware mode is decided "
-                          "before the flight and needs fdi.kind = 'oracle'", field="modes.select", value="trim")
     from ..environment.dryden import dryden_preset
 
     dryden_preset(sc.wind.preset, altitude_m=sc.wind.altitude_m, airspeed_mps=sc.wind.airspeed_mps)  # validates
@@ -317,8 +328,9 @@ def _check_telemetry(sc: "Scenario", source: str) -> None:
         bad = ("telemetry.delay_s", tm.delay_s, f"the delay must lie within the run: delay_s <= duration_s = "
                f"{sc.duration_s:g} s")
     elif tm.delay_s * min(tm.rate_hz, hi) > TELEMETRY_DELAY_SAMPLES_MAX:
+        top = TELEMETRY_DELAY_SAMPLES_MAX / min(tm.rate_hz, hi)
         bad = ("telemetry.delay_s", tm.delay_s, f"at most {TELEMETRY_DELAY_SAMPLES_MAX:g} samples in flight "
-               f"(delay_s x rate_hz; the delay buffer holds them): delay_s <= {TELEMETRY_DELAY_SAMPLES_MAX / min(tm.rate_hz, hi):g} s")
+               f"(delay_s x rate_hz; the delay buffer holds them): delay_s <= {top:g} s")
     elif tm.enabled and sc.fdi.kind == "kalman" and tm.rate_hz < KALMAN_TELEMETRY_RATE_MIN_HZ:
         bad = ("telemetry.rate_hz", tm.rate_hz, f"fdi.kind = 'kalman' needs ESC telemetry of at least "
                f"{KALMAN_TELEMETRY_RATE_MIN_HZ:g} Hz: its telemetry-ratio test compares held samples with the live "
