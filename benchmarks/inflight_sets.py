@@ -115,7 +115,8 @@ def print_tables(summary):
     for fdi, s in summary.items():
         t = s["target_sets"]
         print(f"\n{fdi}: level + level-spinning sets flown {t[0]} of {t[1]} (every seed/order); runs completed "
-              f"{s['runs'][0]}/{s['runs'][1]}; false alarms {s['false_alarms']}, wrong isolations {s['wrong_isolations']}")
+              f"{s['runs'][0]}/{s['runs'][1]}; false alarms {s['false_alarms']}, "
+              f"wrong isolations {s['wrong_isolations']}")
         print("  by class:   " + ", ".join(f"{c} {v[0]}/{v[1]}" for c, v in s["class"].items()))
         print("  by size (level + level-spinning): " + ", ".join(f"{k}: {v[0]}/{v[1]}" for k, v in s["size"].items()))
         if s["lost_sets"]:

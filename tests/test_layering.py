@@ -19,7 +19,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = "octoftc"
@@ -28,10 +27,7 @@ PACKAGE = "octoftc"
 #: who removes it. A cycle not listed here fails the test, and so does an entry that no longer
 #: matches a cycle (so the list cannot go stale).
 KNOWN_CYCLES: list[tuple[frozenset[str], str]] = [
-    # sim/coupled.py imports the engine (to build the loop it checks) and sim/engine.py imports
-    # coupled (to run the check before a flight). The lead removes it with the engine rework
-    # (issue 24, "kind hooks"); then delete this entry.
-    (frozenset({"octoftc.sim.coupled", "octoftc.sim.engine"}), "lead: engine/coupled rework"),
+    # none: sim/coupled.py takes the Simulator class as an argument instead of importing the engine
 ]
 
 
@@ -198,8 +194,8 @@ def test_no_import_cycle():
                      "definitions to a lower module):\n  " + "\n  ".join(_cycle_text(graph, c) for c in new))
 
 
-@pytest.mark.parametrize("cycle,owner", KNOWN_CYCLES, ids=[o for _, o in KNOWN_CYCLES])
-def test_each_allowed_cycle_still_exists(cycle, owner):
+def test_each_allowed_cycle_still_exists():
     """An allow-list entry that no longer matches a cycle must be deleted (it would hide a new one)."""
     comps = [frozenset(c) for c in strongly_connected(import_graph())]
-    assert cycle in comps, f"the allowed cycle {sorted(cycle)} ({owner}) is gone: delete it from KNOWN_CYCLES"
+    for cycle, owner in KNOWN_CYCLES:
+        assert cycle in comps, f"the allowed cycle {sorted(cycle)} ({owner}) is gone: delete it from KNOWN_CYCLES"

@@ -81,8 +81,8 @@ def _base(controller, fdi, allocation):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("controller,fdi,allocation", COMBOS, ids=[f"{c}-{f['kind']}{'-delay' if 'delay_s' in f else ''}"
-                                                                   f"-{a}" for c, f, a in COMBOS])
+@pytest.mark.parametrize("controller,fdi,allocation", COMBOS,
+                         ids=[f"{c}-{f['kind']}{'-delay' if 'delay_s' in f else ''}-{a}" for c, f, a in COMBOS])
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(sched=schedules())
 def test_the_log_before_T_does_not_depend_on_faults_after_T(controller, fdi, allocation, sched):

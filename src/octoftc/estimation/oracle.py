@@ -27,7 +27,8 @@ class Config(StageConfig):
     """``[fdi] kind = "oracle"`` (default): told the truth, ``delay_s`` late."""
 
     kind: Literal["oracle"] = "oracle"
-    delay_s: float = Field(0.0, ge=0.0, allow_inf_nan=False, description="the report follows the true fault after this delay [s]")
+    delay_s: float = Field(0.0, ge=0.0, allow_inf_nan=False,
+                           description="the report follows the true fault after this delay [s]")
     reported_effectiveness: list[float] | None = Field(
         None, description="effectiveness reported after detection, one per rotor in [0, 1]; None = the true value")
     quantum: float = Field(0.01, gt=0.0, le=1.0, allow_inf_nan=False,

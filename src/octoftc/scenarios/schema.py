@@ -8,17 +8,14 @@ bit for bit. The reference of every field is ``docs/scenarios.md``.
 
 from __future__ import annotations
 
-import math
 import re
 import tomllib
-import types
-import typing
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Literal
 
 import tomli_w
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAsAny, Strict, ValidationError,
-                      ValidationInfo, field_validator, model_validator)
+from pydantic import (ConfigDict, Field, SerializeAsAny, Strict, ValidationError,
+                      field_validator, model_validator)
 
 from ..errors import ConfigError, config_error_from_pydantic, read_text_file
 from ..plant.vehicle import Vehicle

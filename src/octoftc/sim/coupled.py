@@ -63,7 +63,8 @@ def analysis_scenario(sc, w, position_scale: float):
     step, and the position loop at ``position_scale``."""
     return sc.with_(**{
         "faults.effectiveness": [float(v) for v in w], "faults.onset_s": 0.0,
-        **({"controller.effectiveness": [float(v) for v in w]} if "effectiveness" in type(sc.controller).model_fields else {}),
+        **({"controller.effectiveness": [float(v) for v in w]}
+           if "effectiveness" in type(sc.controller).model_fields else {}),
         "faults.events": [], "fdi": {"kind": "oracle"}, "initial.state": "relaxed-hover",
         "wind.enabled": False, "noise.enabled": False, "log_every": 0, "seed": 1,
         "trajectory.amplitude_m": 0.0, "trajectory.climb_s": 0.0, "trajectory.z_des_m": 0.0,

@@ -31,7 +31,7 @@ from . import loop as L
 from .budget import check_log_budget, log_rows
 from . import records as R
 from .contracts import new_controller_output, new_measured, new_report
-from .design_table import set_weights, trim_aware_mode
+from .design_table import trim_aware_mode
 from .registry import kind_module
 
 
@@ -78,7 +78,8 @@ def initial_hover(sc: Scenario, vehicle: Vehicle, F: L.FaultParams):
     :func:`octoftc.control.primary_axis.operating_point`, hook ``hover_config``), else the least-tilt relaxed hover of
     :func:`octoftc.control.primary_axis.design.select_hover`. ``auto`` starts there only when no
     level hover can be held even with yaw free (:func:`octoftc.plant.equilibria.holds_level`: class
-    ``relaxed``, within the rotor limit) and a relaxed hover exists. Refused before the flight (:func:`_check_relaxed_start`): a report that is not the
+    ``relaxed``, within the rotor limit) and a relaxed hover exists. Refused before the flight
+    (:func:`_check_relaxed_start`): a report that is not the
     flown set from t = 0, a ring-designed kind on another geometry (ConfigError naming
     ``initial.state``), and a mode at t = 0 that holds yaw (DesignError naming ``modes.select``).
     ``relaxed-hover`` with no relaxed hover is a DesignError naming ``initial.state``; a hover
@@ -356,7 +357,8 @@ def _new_state(prep: Prepared, seed: int) -> L.LoopState:
         x=prep.x0.copy(), xn=np.zeros(12), work=rk4_work(), xw=xw, wbuf=np.zeros(lp.D.Ld.shape[1]), y6=np.zeros(6),
         wind_b=np.zeros(6), Rt=np.zeros((3, 3)), rng_wind=rng_wind, rng_noise=rng_noise, rng_telem=rng_telem,
         meas=_measured_at_hover(prep), report=new_report(n), mode_version=i64(-1), ref=np.zeros(11),
-        cout=new_controller_output(), u=np.zeros(n), u_app=np.zeros(n), speed_rpm=_speed0(prep), speed_act=_speed0(prep),
+        cout=new_controller_output(), u=np.zeros(n), u_app=np.zeros(n), speed_rpm=_speed0(prep),
+        speed_act=_speed0(prep),
         w_true=np.ones(n), w_plant=np.ones(n), telem_buf=np.zeros((lp.telem.delay + 1, n)), f5=np.zeros(5),
         acc=R.new_accumulators(n), clip=np.zeros(n, np.int64), log=np.empty((prep.n_log, prep.n_channels)),
         i_log=i64(0), pending=i64(-1))
@@ -452,7 +454,8 @@ class SimResult:
 
 
 #: The keys of metrics.json, in order.
-METRIC_KEYS = ("scenario", "seed", "start", "foreknowledge", "duration_s", "dt_s", "completed", "failure", "partial", "mode",
+METRIC_KEYS = ("scenario", "seed", "start", "foreknowledge", "duration_s", "dt_s", "completed", "failure", "partial",
+               "mode",
                "healthy_rotors",
                *R.METRIC_NAMES, "fdi", "wall_time_s", "compile_time_s")
 
@@ -547,7 +550,8 @@ class Simulator:
         ok = install(self.prepared, s)
         e = self.prepared.table.entry(s)
         c = e.get("controller")
-        self.reconfigurations.append({"time_s": t, "healthy_rotors": [i + 1 for i in range(self.n_rotors) if (s >> i) & 1],
+        healthy = [i + 1 for i in range(self.n_rotors) if (s >> i) & 1]
+        self.reconfigurations.append({"time_s": t, "healthy_rotors": healthy,
                                       "mode": MODES[e["mode"]] if e["mode"] >= 0 else "rank rule",
                                       "design": None if c is None else {"position_scale": float(c.get("scale", 1.0))}})
         if not ok:

@@ -323,7 +323,8 @@ def advance_one(h, m, n_steps, u_ext, external):
                 if k % tp.every == 0:
                     slot = (k // tp.every) % d
                     for i in range(n):
-                        buf[slot, i] = speed_act[i] + (tp.sigma_rpm * rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0)
+                        noise = tp.sigma_rpm * rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0
+                        buf[slot, i] = speed_act[i] + noise
                     old = (k // tp.every - tp.delay) % d
                     if k // tp.every >= tp.delay:
                         for i in range(n):

@@ -151,7 +151,7 @@ class Params(NamedTuple):
     w_design: np.ndarray  # (S, n) the fault set of the design
     w_alloc: np.ndarray  # (S, n) the effectiveness the allocator must use (= w_design unless rotors = "trim")
     spin_up: np.ndarray  # (S,) bool: sigma = clip(r / r_bar, 0, 1) (the spin-up schedule); else sigma = 1
-    single: np.ndarray  # (S,) bool: the single-rotor design (thrust input, Kt, col); K, E and the thrust from n_z unused
+    single: np.ndarray  # (S,) bool: the single-rotor design (thrust input, Kt, col; K, E, thrust from n_z unused)
     Kt: np.ndarray  # (S, 8) single-rotor gain on (p, q, nu_x, nu_y, r, w_up, h_up, int h_up) [N per unit]
     col: np.ndarray  # (S, 3) single-rotor (F_z, L, M) per N of F_z [-, m, m]
     Fz_bar: np.ndarray  # (S,) single-rotor hover thrust [N] (< 0: up)

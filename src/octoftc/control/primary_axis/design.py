@@ -15,12 +15,11 @@ slow, damped yaw balance N = D_r,z r).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
-from ...errors import ConfigError, DesignError, ShapeError
+from ...errors import DesignError, ShapeError
 from ...plant.dynamics import N_STATES, plant_params, rigid_body_derivative, rotor_forces
 from ...plant.equilibria import RelaxedHover, relaxed_hovers
 from ...plant.geometry import effectiveness_matrix

@@ -191,7 +191,8 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     log_ref = np.zeros((nlog, 3))
     log_u = np.zeros((nlog, n))
     ref = np.zeros(REF_SIZE)
-    steps, j, n_clip = _run(params, state, meas, report, out, A_alloc, A_minus, w, wa > 0, umax, P, dt, n_steps, traj, track,
+    steps, j, n_clip = _run(params, state, meas, report, out, A_alloc, A_minus, w, wa > 0, umax, P, dt, n_steps, traj,
+                            track,
                             np.asarray(hold, dtype=float), noise, np.ascontiguousarray(gust), np.zeros(6), x,
                             rk4_work(), np.zeros(N_STATES), np.zeros(n), ref, np.zeros(9), decimate, log_t, log_x,
                             log_ref, log_u, math.radians(tilt_stop_deg))
@@ -244,8 +245,8 @@ def main(argv=None) -> None:
     if a.survey:
         survey(a.seed, a.wind, vehicle=a.vehicle, min_healthy=a.min_healthy, config=Config(rotors=a.rotors))
         return
-    print("| airframe / set | J_r [kg m^2] | hover tilt [deg] | spin [deg/s] | completed | pos RMS [m] | tilt RMS [deg] "
-          "| max tilt [deg] | redistributed steps |")
+    print("| airframe / set | J_r [kg m^2] | hover tilt [deg] | spin [deg/s] | completed | pos RMS [m] "
+          "| tilt RMS [deg] | max tilt [deg] | redistributed steps |")
     print("|---|---|---|---|---|---|---|---|---|")
     for vname, label, w in CASES:
         for jr in (float(v) for v in a.jr.split(",")):
