@@ -308,7 +308,7 @@ def test_axes_get_one_map_and_table_each(sweep):
     assert "survivability-0" in figs and "survivability-1" in figs and "survivability" not in figs
     assert "detector oracle" in text and "detector kalman" in text
     n = int((df["set"] == "11111110").sum())
-    assert f'<tr id="set-0-11111110">' in text and f'<tr id="set-1-11111110">' in text
+    assert '<tr id="set-0-11111110">' in text and '<tr id="set-1-11111110">' in text
     assert f"<td>{n}/{n}</td>" in text and f"<td>0/{n}</td>" in text  # not {n}/{2n}
 
 

@@ -29,8 +29,8 @@ actions = st.one_of(
     st.lists(st.lists(entries, min_size=N, max_size=N), min_size=1, max_size=3),
     st.sampled_from(["abc", None, 0.5, {"a": 1}, [[0.5] * N]]),
 )
-seeds = st.one_of(st.none(), st.integers(min_value=-5, max_value=2**64), st.floats(), st.booleans(), st.text(max_size=3),
-                  st.lists(st.integers(min_value=-2, max_value=9), max_size=3))
+seeds = st.one_of(st.none(), st.integers(min_value=-5, max_value=2**64), st.floats(), st.booleans(),
+                  st.text(max_size=3), st.lists(st.integers(min_value=-2, max_value=9), max_size=3))
 options = st.one_of(st.none(), st.just({}), st.text(max_size=3), st.integers(),
                     st.dictionaries(st.sampled_from(["sim_seed", "fault_mode", "x"]),
                                     st.one_of(st.integers(min_value=-3, max_value=2**64), st.text(max_size=2)),

@@ -600,13 +600,13 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
            "the playback speed must be in (0, 1000] simulated seconds per video second")
     if suffix == ".mp4":
         try:
-            import imageio_ffmpeg
+            import imageio_ffmpeg  # noqa: F401  (checked before the work; _render uses it)
         except ImportError:
             raise ConfigError("--out *.mp4 needs imageio-ffmpeg: pip install 'octoftc[anim]' (or write a .gif)",
                               field="--out", value=str(out)) from None
     else:
         try:
-            from PIL import Image
+            from PIL import Image  # noqa: F401  (checked before the work; _render uses it)
         except ImportError:
             raise ConfigError("--out *.gif needs Pillow: pip install 'octoftc[anim]'", field="--out",
                               value=str(out)) from None

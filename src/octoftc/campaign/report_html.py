@@ -568,7 +568,7 @@ def build_report_html(df, manifest: dict | None = None, *, cdn: bool = False, ve
     cfg = {"displaylogo": False, "responsive": True}
     map_ids, maps_html, tables_html = [], [], []
     offset = 0
-    for k, ((axis, g), recs) in enumerate(zip(groups, sets_of_group)):
+    for k, ((axis, _), recs) in enumerate(zip(groups, sets_of_group)):
         div_id = f"survivability-{k}" if many else "survivability"
         fig_map = survivability_figure(recs, veh.azimuth_deg, veh.spin, offset=offset)
         offset += len(recs)

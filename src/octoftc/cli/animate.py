@@ -74,7 +74,7 @@ def animate(
             prog.stop()
         if isinstance(exc, KeyboardInterrupt):  # the temporary file is removed; a previous --out stays whole
             typer.echo(f"interrupted: {out} was not written (a previous file there is unchanged)", err=True)
-            raise typer.Exit(EXIT_INTERRUPTED)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
         (fail_output if isinstance(exc, OutputError) else fail_invalid)(exc)
     finally:
         signal.signal(signal.SIGTERM, old)

@@ -200,7 +200,7 @@ def run(scenario: str = typer.Argument(..., help="built-in name (see `octoftc ca
             fail_output(exc)
         except KeyboardInterrupt:
             typer.echo(f"  interrupted: {out}/flight.mp4 not written (the run folder is complete)", err=True)
-            raise typer.Exit(EXIT_INTERRUPTED)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
         typer.echo(f"  wrote {path}")
     if not res.completed:
         raise typer.Exit(EXIT_DIVERGED)
@@ -227,7 +227,7 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="out
             prog.stop()
             typer.echo(f"interrupted: the run folders finished in {out} are whole; report.md is not written",
                        err=True)
-            raise typer.Exit(EXIT_INTERRUPTED)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
     ok = sum(1 for k, m in metrics.items() if m["completed"])
     typer.echo(f"{ok}/{len(metrics)} runs completed; report: {out / 'report.md'}")
 
