@@ -246,9 +246,10 @@ def _frame_of(spec):
 
 
 REFLY_SPECS = [
-    dict(healthy="case4,10001000", sequence_s=1.0, onsets="0.5", duration_s=2.0, fdis="oracle,kalman"),
+    dict(healthy="case4,10001000", sequence_s=1.0, onsets="0.5", duration_s=2.0, fdis="oracle,kalman",
+         fdi_delay_s=0.01),
     dict(healthy="case4", start="auto", effectiveness="1,0.7", duration_s=2.5, after_s=0.3, seeds=2, seed=11,
-         wind=False, noise=False, fdi_delay_s=0.01, rotor_speed_max_rpm=9123.456789),
+         wind=False, noise=False, rotor_speed_max_rpm=9123.456789),
     dict(healthy="11111111,case5", onsets="0,0.25", duration_s=1.2345678, fdis="smo"),
     dict(healthy="case4", controllers="smc,px4", winds="paper-indoor,light", duration_s=2.0, after_s=0.5),
 ]
