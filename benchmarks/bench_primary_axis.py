@@ -57,7 +57,7 @@ def bench(steps: int, repeats: int, dt: float = 1e-3, mask: str = "00010011") ->
     rep = new_report(8)
     out = new_controller_output()
     x0 = np.zeros(12)
-    x0[8] = P.r_bar * 0.97
+    x0[8] = P.r_bar[0] * 0.97
     x0[11] = -10.0
     _loop(P, st, meas, ref, rep, out, x0, 10, dt)  # compile
     runs = []

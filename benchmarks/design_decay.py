@@ -68,7 +68,7 @@ def table(vehicle: str, lowest: int) -> None:
 def fly(vehicle: str, mask: str, scales, hold: bool, still: bool) -> None:
     from octoftc.scenarios.schema import parse_scenario
     from octoftc.sim.coupled import analysis_scenario, coupled_stability
-    from octoftc.sim.engine import simulate
+    from octoftc.sim.engine import Simulator, simulate
 
     cfg = Config()
     for sf in scales:
@@ -83,7 +83,7 @@ def fly(vehicle: str, mask: str, scales, hold: bool, still: bool) -> None:
         r = simulate(sc)
         so = outer_decay(cfg.pos_kp * sf ** 2, cfg.pos_kd * sf, cfg.pos_ki * sf ** 3)
         end = "completed" if r.completed else f"{r.failure['reason']} at {r.failure['time_s']:.2f} s"
-        st = coupled_stability(analysis_scenario(sc, [float(c) for c in mask], sf))
+        st = coupled_stability(analysis_scenario(sc, [float(c) for c in mask], sf), simulator=Simulator)
         print(f"scale {sf:.3g} (sigma_out {so:.2f} 1/s; coupled loop's Floquet growth rate {st.growth_rate:+.3f} 1/s): "
               f"{end}, position RMS {r.metrics['position_rms_error_m']}")
 

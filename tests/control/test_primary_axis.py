@@ -107,8 +107,9 @@ def test_linearisation_matches_the_plant(storm8):
 def test_config_and_build_errors(storm8):
     with pytest.raises(ValidationError):
         Config(q_axis=1.0, unknown=2)
-    with pytest.raises(ConfigError, match="controller.effectiveness"):
-        build(Config(), storm8, 1e-3, effectiveness_matrix(storm8))
+    # without a named set: a table of empty slots, filled in flight from the reported sets
+    table = build(Config(), storm8, 1e-3, effectiveness_matrix(storm8))
+    assert table.fixed == -1 and table.ready.shape == (256,) and not table.ready.any()
     with pytest.raises(ConfigError):
         build(Config(effectiveness=[1.0, 0.0]), storm8, 1e-3, effectiveness_matrix(storm8))
     with pytest.raises(ConfigError, match="no relaxed hover"):
@@ -198,7 +199,7 @@ def test_rotor_subset_flies_a_set_the_full_allocation_cannot_spin_up(storm8):
     sub = rotor_subset(cfg, storm8, w)
     assert np.all(sub <= w) and 2 <= int((sub > 0).sum()) < 4
     P = build_for(cfg, storm8, 1e-3, effectiveness_matrix(storm8), w)
-    assert np.array_equal(P.w_alloc, sub) and np.array_equal(P.w_design, w)
+    assert np.array_equal(P.w_alloc[0], sub) and np.array_equal(P.w_design[0], w)
     r = simulate(storm8, w, cfg, duration_s=5.0, start="rest", hold=(0.0, 0.0, 0.0), decimate=20)
     assert math.isnan(r.failed_at_s)
     assert r.rms(3.0)[0] < 0.15
@@ -220,17 +221,17 @@ def test_schedule_auto_is_the_spin_up_only_where_a_level_trim_exists(storm8):
     assert scheduled_spin_up(Config(schedule="spin-up"), storm8, rel)
     assert not scheduled_spin_up(Config(schedule="hover"), storm8, CASE4)
     p4 = build_for(cfg, storm8, 1e-3, None, CASE4)
-    assert p4.spin_up and np.allclose(p4.s_bar[0, [0, 1, 4]], 0.0) and abs(p4.s_bar[-1, 4]) > 10.0
+    assert p4.spin_up[0] and np.allclose(p4.s_bar[0, 0, [0, 1, 4]], 0.0) and abs(p4.s_bar[0, -1, 4]) > 10.0
     pr = build_for(cfg, storm8, 1e-3, None, rel)
-    assert not pr.spin_up
-    for j in range(pr.K.shape[0]):
-        np.testing.assert_array_equal(pr.K[j], pr.K[-1])
-        np.testing.assert_array_equal(pr.s_bar[j], pr.s_bar[-1])
-        np.testing.assert_array_equal(pr.LM_bar[j], pr.LM_bar[-1])
+    assert not pr.spin_up[0]
+    for j in range(pr.K.shape[1]):
+        np.testing.assert_array_equal(pr.K[0, j], pr.K[0, -1])
+        np.testing.assert_array_equal(pr.s_bar[0, j], pr.s_bar[0, -1])
+        np.testing.assert_array_equal(pr.LM_bar[0, j], pr.LM_bar[0, -1])
     h = operating_point(cfg, storm8, rel)
     share = math.sqrt(storm8.weight_N / (storm8.thrust_coeff_N_per_rpm2 * 3))
     assert h.rotor_speed_rpm[:3].min() >= cfg.relaxed_speed_min_fraction * share * (1 - 1e-6)
-    np.testing.assert_allclose(pr.s_bar[-1], [*h.body_rate[:2], *h.axis[:2], h.body_rate[2]])
+    np.testing.assert_allclose(pr.s_bar[0, -1], [*h.body_rate[:2], *h.axis[:2], h.body_rate[2]])
     ref = np.zeros(REF_SIZE)
     ref[2] = -10.0
     demands = []

@@ -136,18 +136,24 @@ def test_in_flight_switch_from_smc_to_primary_axis():
     assert np.max(np.abs(r[t < 5.0])) < np.radians(30.0)  # yaw held by the SMC before the switch
 
 
-def test_auto_designs_for_the_reported_set_and_the_engine_passes_it():
-    from octoftc.sim.engine import expected_effectiveness, fault_params
+def test_primary_axis_designs_for_the_reported_set_in_flight():
+    """The design flown is the reported set's, installed when the report arrives (nothing before the
+    flight); a named controller.effectiveness is a study of a known set (recorded as foreknowledge)."""
+    from octoftc.sim.design_table import set_index
 
-    sc = builtin_scenario("case5-spin").with_(**{"fdi.reported_effectiveness": [1.0, 0, 0, 0, 1, 0, 0, 0]},
+    rep = [1.0, 0, 0, 0, 1, 0, 0, 0]
+    sc = builtin_scenario("case5-spin").with_(**{"fdi.reported_effectiveness": rep},
                                               **{"faults.effectiveness": [1.0, 0, 0, 0, 0.9, 0, 0, 0]})
-    w = expected_effectiveness(sc, fault_params(sc, 8))
-    assert w.tolist() == [1.0, 0, 0, 0, 1, 0, 0, 0]
     sim = Simulator(sc.with_(duration_s=0.01))
-    assert sim.prepared.cp.w_design.tolist() == w.tolist()
+    assert not np.any(sim.prepared.cp.ready)
+    sim.advance(1)
+    j = set_index(rep)
+    assert int(sim.context.ls.report.design[0]) == j and sim.prepared.cp.w_design[j].tolist() == rep
+    assert sim.result().metrics["foreknowledge"] == []
     # an explicit controller.effectiveness wins over the report
     sim = Simulator(sc.with_(duration_s=0.01, **{"controller.effectiveness": [0.0, 0, 0, 1, 0, 0, 1, 1]}))
-    assert sim.prepared.cp.w_design.tolist() == [0.0, 0, 0, 1, 0, 0, 1, 1]
+    assert sim.prepared.cp.fixed == 0 and sim.prepared.cp.w_design[0].tolist() == [0.0, 0, 0, 1, 0, 0, 1, 1]
+    assert sim.result().metrics["foreknowledge"] == ["controller.effectiveness"]
 
 
 def test_no_design_is_a_design_error_and_a_no_design_sweep_row():
@@ -286,8 +292,11 @@ def test_a_single_rotor_flies_the_manoeuvre_from_its_hover(name):
     sc = builtin_scenario(name)
     assert sc.initial.state == "relaxed-hover" and sc.controller.kind == "primary-axis"
     sim = Simulator(sc)
-    assert sim.prepared.cp.single
     w = np.asarray(sc.faults.effectiveness, dtype=float)
+    sim.advance(1)
+    from octoftc.sim.design_table import set_index
+
+    assert sim.prepared.cp.single[set_index(w)]
     h = pa.operating_point(sc.controller, sim.vehicle, w)
     res = simulate(sc)
     assert res.completed, res.failure

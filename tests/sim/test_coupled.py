@@ -8,7 +8,7 @@ import pytest
 from octoftc.scenarios.builtin import builtin_scenario
 from octoftc.scenarios.schema import parse_scenario
 from octoftc.sim.coupled import POSITION_SCALES, analysis_scenario, coupled_stability
-from octoftc.sim.engine import prepare, simulate
+from octoftc.sim.engine import Simulator, prepare, simulate
 
 HEXA_12 = [1.0, 1, 0, 0, 0, 0]  # hexa, rotors 1 and 2 left: relaxed hover at 37.1 deg
 
@@ -26,8 +26,8 @@ def test_floquet_growth_rate_predicts_whether_the_hover_holds():
     tips over within 3 s even in still air; at a quarter of the loop's speed it decays and holds.
     The relative equilibrium is a fixed point of the turned-back map to round-off."""
     sc = _hexa_hold()
-    fast = coupled_stability(analysis_scenario(sc, HEXA_12, 1.0))
-    slow = coupled_stability(analysis_scenario(sc, HEXA_12, 0.25))
+    fast = coupled_stability(analysis_scenario(sc, HEXA_12, 1.0), simulator=Simulator)
+    slow = coupled_stability(analysis_scenario(sc, HEXA_12, 0.25), simulator=Simulator)
     assert fast.growth_rate > 1.0 and slow.growth_rate < 0.0
     assert fast.residual < 1e-9 and slow.residual < 1e-9 and not fast.diverged
     # the multiplier of psi (the symmetry) is left out: none sits at 1 for the stable loop
@@ -40,17 +40,27 @@ def test_floquet_growth_rate_predicts_whether_the_hover_holds():
 
 
 def test_auto_position_scale_picks_the_first_stable_scale_and_records_it():
-    """'auto' resolves to the first scale of the ladder whose loop is stable (hexa {1, 2}: 0.25),
-    the resolved scenario carries the number, and the hold completes in gusts and noise."""
+    """'auto' resolves to the first scale of the ladder whose loop is stable (hexa {1, 2}: 0.25):
+    for a design named before the flight the resolved scenario carries the number; for the in-flight
+    design of the reported set the design table's entry does (and the run's reconfigurations), and
+    the hold completes in gusts and noise."""
+    from octoftc.sim.design_table import set_index
+
     sc = _hexa_hold()
-    p = prepare(sc)
-    s = p.scenario.controller.position_scale
+    named = prepare(sc.with_(**{"controller.effectiveness": HEXA_12}))
+    assert named.scenario.controller.position_scale == 0.25
+    sim = Simulator(sc)
+    assert sim.scenario.controller.position_scale == "auto"  # chosen per reported set, in flight
+    sim.advance(1)
+    s = sim.reconfigurations[0]["design"]["position_scale"]
     assert s == 0.25 and s in POSITION_SCALES
     for bigger in POSITION_SCALES[:POSITION_SCALES.index(s)]:
-        assert coupled_stability(analysis_scenario(sc, HEXA_12, bigger)).growth_rate > 0.0
-    assert p.cp.kp == pytest.approx(4.0 * s ** 2) and p.cp.kd == pytest.approx(3.6 * s)
+        assert coupled_stability(analysis_scenario(sc, HEXA_12, bigger), simulator=Simulator).growth_rate > 0.0
+    j = set_index(HEXA_12)
+    cp = sim.prepared.cp
+    assert cp.kp[j] == pytest.approx(4.0 * s ** 2) and cp.kd[j] == pytest.approx(3.6 * s)
     res = simulate(sc)
-    assert res.completed and res.scenario.controller.position_scale == s
+    assert res.completed and res.extra["reconfigurations"][0]["design"]["position_scale"] == s
 
 
 @pytest.mark.parametrize("name", ["case5-spin", "case4-spin", "quadx-1lost"])
