@@ -1,0 +1,74 @@
+"""What the reconfiguration stage costs (docs/spinning.md, "In-flight reconfiguration", Speed).
+
+    python benchmarks/bench_reconfig.py [--repeats 5]
+
+1. Per step while the report does not change: Case 1 (metrics only, 20 s) flown with the table
+   off (``modes.select = "rank"``: the stage is the old mode rule) and on (``"trim"``: the table is
+   consulted on a report change only), interleaved, best of ``--repeats``.
+2. A pause: the loop stops on a reported set it has not installed, the engine installs the entry
+   (from memory: designed once before the timing), and the step resumes. Timed as the extra cost of
+   the ``advance(1)`` that contains it over a plain ``advance(1)``.
+3. A report change to a set already installed (a second fault back and forth is not possible, so:
+   the cost of the version test's branch, i.e. the mode rule, as before) is inside (1)'s numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from octoftc.scenarios.builtin import builtin_scenario
+from octoftc.sim.engine import Simulator
+
+
+def per_step(sc, n):
+    sim = Simulator(sc)
+    sim.advance(1)  # compiled, and the first report installed
+    t0 = time.perf_counter()
+    sim.advance(n - 1)
+    return (time.perf_counter() - t0) / (n - 1)
+
+
+def pause_cost(repeats):
+    ev = [{"rotor": r, "onset_s": 1.0, "effectiveness": 0.0} for r in (1, 2, 3)]
+    sc = builtin_scenario("case1").with_(controller={"kind": "auto"}, duration_s=2.0, log_every=0,
+                                         **{"faults.events": ev})
+    Simulator(sc).advance(2000)  # every entry of this flight designed and kept in memory
+    extra = []
+    for _ in range(repeats):
+        sim = Simulator(sc)
+        sim.advance(999)
+        t0 = time.perf_counter()
+        sim.advance(1)  # step 999 -> t = 0.999 s: no change
+        plain = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        sim.advance(1)  # t = 1.0 s: the loss is reported, the loop pauses on {4..8}, installs, resumes
+        paused = time.perf_counter() - t0
+        assert len(sim.reconfigurations) == 2
+        extra.append(paused - plain)
+    return min(extra), float(np.median(extra))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--seconds", type=float, default=20.0)
+    a = ap.parse_args(argv)
+    base = builtin_scenario("case1").with_(duration_s=a.seconds, log_every=0)
+    off, on = base, base.with_(**{"modes.select": "trim"})
+    n = int(round(a.seconds / base.dt_s))
+    t_off, t_on = [], []
+    for _ in range(a.repeats):
+        t_off.append(per_step(off, n))
+        t_on.append(per_step(on, n))
+    print(f"per step, Case 1, metrics only, best of {a.repeats} interleaved: table off {min(t_off) * 1e6:.3f} us, "
+          f"table on {min(t_on) * 1e6:.3f} us (difference {(min(t_on) - min(t_off)) * 1e6:+.3f} us)")
+    best, med = pause_cost(a.repeats)
+    print(f"a pause on a new reported set, entry in memory: {best * 1e6:.1f} us best, {med * 1e6:.1f} us median "
+          f"(over a plain step)")
+
+
+if __name__ == "__main__":
+    main()
