@@ -52,6 +52,18 @@ class State(NamedTuple):
     seen: np.ndarray  # (1,) int64: the outer report version last copied
 
 
+def check_scenario(sc, source: str) -> None:
+    """Hook (scenario validation): this kind re-decides the mode and axis for its subset and always
+    keeps a pair's own axis, so ``modes.two_rotor_axis = "roll"`` is refused, not ignored."""
+    from ..errors import ConfigError
+
+    if sc.modes.two_rotor_axis == "roll":
+        raise ConfigError(f"invalid {source}:\n  field 'modes.two_rotor_axis' = 'roll': allocation.kind = "
+                          "'trim-subset' re-decides the mode and axis for its subset and always keeps a pair's own "
+                          "axis; use two_rotor_axis = 'pair' or another allocation.kind",
+                          field="modes.two_rotor_axis", value="roll")
+
+
 def subset_mask(vehicle, w) -> np.ndarray:
     """(n,) 1.0 for the rotors of the least-|N| level yaw-free trim of ``w`` (> 1 rpm); all ones
     if ``w`` has a level hover that holds yaw, no level yaw-free trim, or fewer than two rotors

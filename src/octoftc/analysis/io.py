@@ -212,11 +212,11 @@ def _write_files(res, d: Path, plots: bool) -> dict:
     (d / "scenario.toml").write_text(scenario_to_toml(res.scenario))
     extra = {"report_final": res.report, "clip_count": res.clip_count.tolist(), "wind": res.extra.get("wind_spec"),
              "compile_time_s": res.compile_time_s}
-    if res.scenario.controller.kind == "smc":
-        from ..control.smc import designs
+    from ..sim.registry import kind_module
 
-        d_ = designs(res.scenario.controller)
-        extra["design"] = {"inner": d_.inner.to_dict(), "outer": d_.outer.to_dict()}
+    report = getattr(kind_module("controller", res.scenario.controller.kind), "design_report", None)
+    if report is not None:  # the controller kind's own design summary (hook)
+        extra["design"] = report(res.scenario.controller)
     (d / "details.json").write_text(dumps_json(extra, indent=2) + "\n")
     if res.log.shape[0] > 0:
         ds = to_dataset(res)

@@ -188,7 +188,7 @@ class SweepSpec(BaseModel):
         """The resolved base scenario with the sweep-wide changes applied."""
         sc = self.base_scenario
         ch = {"log_every": 0, "wind.enabled": self.wind, "noise.enabled": self.noise}
-        if sc.fdi.kind == "oracle":
+        if "delay_s" in type(sc.fdi).model_fields:  # a detector with a report delay (the oracle)
             ch["fdi.delay_s"] = self.fdi_delay_s
         if self.duration_s is not None:
             ch["duration_s"] = self.duration_s
@@ -262,7 +262,7 @@ class SweepSpec(BaseModel):
             if ch:
                 sc = apply_changes(sc, ch)
             b = self.base
-            extra = {"fdi.delay_s": self.fdi_delay_s} if sc.fdi.kind == "oracle" else {}
+            extra = {"fdi.delay_s": self.fdi_delay_s} if "delay_s" in type(sc.fdi).model_fields else {}
             cache[key] = sc.with_(log_every=b.log_every, duration_s=b.duration_s, after_s=b.after_s,
                                   **{"wind.enabled": b.wind.enabled, "noise.enabled": b.noise.enabled, **extra,
                                      "limits.rotor_speed_max_rpm": b.limits.rotor_speed_max_rpm,

@@ -178,31 +178,22 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="out
 @app.command()
 def design(scenario: str = typer.Argument("case1", help="scenario whose controller to design"),
            as_json: bool = typer.Option(False, "--json", help="print JSON")) -> None:
-    """Print M, P2, Phi and the eigenvalues of A11_hat for the inner and outer loops (Table 3)."""
-    import numpy as np
-
-    from ..control.smc import designs
+    """Print the controller's design: for the SMC, M, P2, Phi and the eigenvalues of A11_hat for the
+    inner and outer loops (Table 3). Any kind whose module has the hooks design_report (a JSON-able
+    dict) and design_text (the same for a reader) prints its own."""
+    from ..sim.registry import kind_module
 
     try:
         sc = resolve(scenario)
-        if sc.controller.kind != "smc":
-            raise ConfigError(f"scenario '{sc.name}' has controller.kind = {sc.controller.kind!r}; `octoftc design` "
-                              "designs the sliding-mode controller (kind 'smc')", field="controller.kind")
-        d = designs(sc.controller)
+        mod = kind_module("controller", sc.controller.kind)
+        if not hasattr(mod, "design_report"):
+            raise ConfigError(f"scenario '{sc.name}' has controller.kind = {sc.controller.kind!r}, which has no "
+                              "design to print (its module declares no design_report)", field="controller.kind",
+                              value=sc.controller.kind)
+        data = mod.design_report(sc.controller)
     except ConfigError as exc:
         fail_invalid(exc)
-    data = {"inner": d.inner.to_dict(), "outer": d.outer.to_dict()}
-    data["inner"]["name"] = "inner (M, P2, Phi)"
-    data["outer"]["name"] = "outer (M_a, Phi_a; no P, E9)"
     if as_json:
         typer.echo(json.dumps(data, indent=2))
         return
-    np.set_printoptions(precision=4, suppress=True, linewidth=120, sign=" ")
-    for key, lp in (("inner", d.inner), ("outer", d.outer)):
-        typer.echo(f"== {key} loop: Q = diag({', '.join(f'{q:g}' for q in np.diag(lp.Q))})")
-        typer.echo(f"M{'_a' if key == 'outer' else ''} =\n{lp.M + 0.0}")
-        typer.echo(f"Phi{'_a' if key == 'outer' else ''} =\n{lp.Phi + 0.0}")
-        if key == "inner":
-            typer.echo(f"P2 (P2 Phi + Phi^T P2 = -I) =\n{lp.P2}")
-        typer.echo(f"eig(A11_hat) = {np.sort(lp.poles.real)} rad/s")
-        typer.echo(f"rho = {lp.rho:g}, delta = {lp.delta:g}")
+    typer.echo(mod.design_text(sc.controller))

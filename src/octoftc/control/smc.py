@@ -100,6 +100,31 @@ def designs(config: Config) -> Designs:
     return _designs(tuple(ci.Q), ci.Phi, ci.rho, ci.delta, tuple(co.Q), co.Phi, co.rho, co.delta)
 
 
+def design_report(config: Config) -> dict:
+    """Hook (``octoftc design --json``, details.json): the two loop designs as JSON-able dicts."""
+    d = designs(config)
+    data = {"inner": d.inner.to_dict(), "outer": d.outer.to_dict()}
+    data["inner"]["name"] = "inner (M, P2, Phi)"
+    data["outer"]["name"] = "outer (M_a, Phi_a; no P, E9)"
+    return data
+
+
+def design_text(config: Config) -> str:
+    """Hook (``octoftc design``): M, P2, Phi and the eigenvalues of A11_hat of both loops, for a reader."""
+    d = designs(config)
+    lines = []
+    with np.printoptions(precision=4, suppress=True, linewidth=120, sign=" "):
+        for key, lp in (("inner", d.inner), ("outer", d.outer)):
+            lines.append(f"== {key} loop: Q = diag({', '.join(f'{q:g}' for q in np.diag(lp.Q))})")
+            lines.append(f"M{'_a' if key == 'outer' else ''} =\n{lp.M + 0.0}")
+            lines.append(f"Phi{'_a' if key == 'outer' else ''} =\n{lp.Phi + 0.0}")
+            if key == "inner":
+                lines.append(f"P2 (P2 Phi + Phi^T P2 = -I) =\n{lp.P2}")
+            lines.append(f"eig(A11_hat) = {np.sort(lp.poles.real)} rad/s")
+            lines.append(f"rho = {lp.rho:g}, delta = {lp.delta:g}")
+    return "\n".join(lines)
+
+
 @lru_cache(maxsize=64)
 def _designs(qi, phii, rhoi, deltai, qo, phio, rhoo, deltao) -> Designs:
     from ..errors import ConfigError

@@ -291,11 +291,12 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
                               "has a fault (one event per rotor, events and the shorthand may not overlap)",
                               field=f"faults.events[{j}].rotor", value=ev.rotor)
         seen.add(ev.rotor)
-    if sc.allocation.kind == "trim-subset" and sc.modes.two_rotor_axis == "roll":
-        raise ConfigError(f"invalid {source}:\n  field 'modes.two_rotor_axis' = 'roll': allocation.kind = "
-                          "'trim-subset' re-decides the mode and axis for its subset and always keeps a pair's own "
-                          "axis; use two_rotor_axis = 'pair' or another allocation.kind",
-                          field="modes.two_rotor_axis", value="roll")
+    from ..sim.registry import kind_module
+
+    for stage in ("controller", "fdi", "allocation"):  # what a kind refuses of the rest (hook check_scenario)
+        check = getattr(kind_module(stage, getattr(sc, stage).kind), "check_scenario", None)
+        if check is not None:
+            check(sc, source)
     from ..environment.dryden import dryden_preset
 
     dryden_preset(sc.wind.preset, altitude_m=sc.wind.altitude_m, airspeed_mps=sc.wind.airspeed_mps)  # validates
