@@ -99,7 +99,6 @@ def test_relaxed_start_needs_faults_from_t0_and_a_relaxed_hover():
 
 @pytest.mark.parametrize("change, field, words", [
     ({"modes.select": "rank"}, "modes.select", "modes.select = 'trim'"),
-    ({"controller": {"kind": "auto"}, "modes.select": "rank"}, "modes.select", "holds yaw at t = 0"),
     ({"fdi.delay_s": 0.01}, "fdi.delay_s", "fdi.delay_s must be 0"),  # the cause, not fdi.kind (issue 25 item 31)
     ({"fdi.reported_effectiveness": [1.0, 1, 1, 0.5, 0, 0, 0, 0]}, "fdi.reported_effectiveness",
      "reported_effectiveness must be absent"),
@@ -117,6 +116,17 @@ def test_relaxed_start_refuses_what_would_not_fly_its_hover(change, field, words
     with pytest.raises(ConfigError) as e:
         prepare(sc.with_(**change))
     assert e.value.field == field and words in str(e.value), str(e.value)
+
+
+def test_auto_flies_the_trim_aware_rule_whatever_modes_select_says():
+    """Kind auto's mode rule is the trim-aware one (hook MODE_SELECT), so its relaxed-hover start is
+    accepted under modes.select = 'rank' too, and the resolved scenario records 'trim'."""
+    from octoftc.sim.engine import prepare
+
+    sc = builtin_scenario("case4-spin-trim").with_(**{"faults.effectiveness": [1.0, 1, 1, 1, 0, 0, 0, 0],
+                                                      "initial.state": "relaxed-hover", "modes.select": "rank"})
+    p = prepare(sc.with_(controller={"kind": "auto"}))
+    assert p.start == "relaxed-hover" and p.scenario.modes.select == "trim"
 
 
 def test_in_flight_switch_from_smc_to_primary_axis():
