@@ -20,6 +20,7 @@ from pydantic import ConfigDict, Field, Strict, ValidationError, ValidationInfo,
 from pydantic.dataclasses import dataclass
 
 from ..errors import ConfigError, config_error_from_pydantic, decode_text, read_text_file
+from .motor import Motor
 
 _CFG = ConfigDict(extra="forbid", strict=False)
 
@@ -68,6 +69,10 @@ class Vehicle:
         Rotational damping on the gust-relative body rates [N m s/rad] (D1, D2).
     gravity_mps2 : float
         Gravitational acceleration g [m/s^2] (Sec. 3.2.3: 9.807).
+    motor : Motor or None
+        The motor electrical model and ESC mode (``[motor]`` table, :mod:`octoftc.plant.motor`):
+        ESC current telemetry and the open-loop ESC's speed rise on a propeller loss. None (the
+        paper's vehicles) = no electrical model.
     """
 
     name: Annotated[str, Strict(), Field(min_length=1, max_length=100)]
@@ -85,6 +90,7 @@ class Vehicle:
     drag_rotational_Nmsprad: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     gravity_mps2: PositiveFloat = 9.807
     description: Annotated[str, Strict()] = ""
+    motor: Motor | None = None
 
     @field_validator("azimuth_deg")
     @classmethod

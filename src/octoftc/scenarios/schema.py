@@ -23,6 +23,8 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAs
 from ..errors import ConfigError, config_error_from_pydantic, read_text_file
 from ..plant.vehicle import Vehicle
 from .stage_config import StageConfig, StrictModel
+from ..sensors.imu import ImuConfig
+from ..sensors.stage import FixesConfig
 
 #: Types of the scenario fields. Strict: a boolean is not a number, a string is not a
 #: number, a float is not an integer; and every float is finite.
@@ -92,6 +94,8 @@ class Telemetry(_Model):
     noise_rpm: NonNeg = Field(10.0, description="standard deviation of each sample [rpm]")
     rate_hz: Pos = Field(1000.0, description="sample rate [Hz] (held between samples; at most 1/dt)")
     delay_s: NonNeg = Field(0.0, description="transport delay [s] (rounded to whole samples)")
+    current_noise_A: NonNeg | None = Field(None, description="standard deviation of each current sample [A] "
+                                           "(current telemetry needs a vehicle [motor] table); None = 0")
 
 
 class Wind(_Model):
@@ -201,10 +205,23 @@ class Scenario(_Model):
     allocation: SerializeAsAny[StageConfig] = Field(default_factory=lambda: _default("allocation"))
     limits: Limits = Limits()
     initial: Initial = Initial()
+    # issue 22, the realistic sensors (octoftc.sensors): None = the paper's truth + [noise] (written files omit them)
+    imu: "ImuConfig | None" = Field(None, description="the IMU (octoftc.sensors.imu); None = no IMU")
+    fixes: "FixesConfig | None" = Field(None, description="position/velocity/heading fixes (octoftc.sensors.stage)")
+    estimator: SerializeAsAny[StageConfig] | None = Field(None, description="the estimator kind; None = 'ideal'")
 
     _check_controller = field_validator("controller", mode="before")(classmethod(_stage_table("controller")))
     _check_fdi = field_validator("fdi", mode="before")(classmethod(_stage_table("fdi")))
     _check_allocation = field_validator("allocation", mode="before")(classmethod(_stage_table("allocation")))
+
+    @field_validator("estimator", mode="before")
+    @classmethod
+    def _check_estimator(cls, v):
+        if v is None:
+            return v
+        from ..sim.registry import parse_stage
+
+        return parse_stage("estimator", v)
 
     @field_validator("name")
     @classmethod
@@ -246,8 +263,8 @@ def parse_scenario(data: dict, source: str = "scenario") -> Scenario:
         from ..sim.registry import parse_stage
 
         data = dict(data)
-        for stage in ("controller", "fdi", "allocation"):  # the kind's own table names the exact field
-            if stage in data:
+        for stage in ("controller", "fdi", "allocation", "estimator"):  # the kind's table names the exact field
+            if stage in data and not (stage == "estimator" and data[stage] is None):
                 if stage == "controller":
                     _check_moved(data[stage])
                 data[stage] = parse_stage(stage, data[stage])

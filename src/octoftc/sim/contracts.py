@@ -50,11 +50,21 @@ class Measured(NamedTuple):
     x : (12,) measured state, order ``STATE_NAMES`` [rad, m/s, rad/s, m] (true state + noise, D4)
     rotor_rpm : (n,) ESC rotor-speed telemetry [rpm] (NaN where telemetry is off)
     u_last : (n,) the rotor commands Omega^2 [rpm^2] sent on the previous step
+    gyro : (3,) raw gyroscope sample (body rates + bias + noise) [rad/s] (NaN without an ``[imu]``)
+    accel : (3,) raw accelerometer sample, the specific force in body axes [m/s^2] (NaN without an ``[imu]``)
+    current : (n,) ESC current telemetry [A] (NaN unless telemetry is on and the vehicle has a ``[motor]``)
+
+    With ``[estimator] kind = "complementary"``, ``x`` is the estimate (octoftc.sensors). The three
+    raw fields default to None only for records built by hand with three fields; the loop's
+    (:func:`new_measured`) always has them.
     """
 
     x: np.ndarray
     rotor_rpm: np.ndarray
     u_last: np.ndarray
+    gyro: np.ndarray = None
+    accel: np.ndarray = None
+    current: np.ndarray = None
 
 
 class Report(NamedTuple):
@@ -97,7 +107,8 @@ class ControllerOutput(NamedTuple):
 
 
 def new_measured(n: int) -> Measured:
-    return Measured(np.zeros(12), np.full(n, np.nan), np.zeros(n))
+    return Measured(np.zeros(12), np.full(n, np.nan), np.zeros(n), np.full(3, np.nan), np.full(3, np.nan),
+                    np.full(n, np.nan))
 
 
 def new_report(n: int) -> Report:

@@ -32,6 +32,7 @@ from .budget import check_log_budget, log_rows
 from . import records as R
 from .contracts import new_controller_output, new_measured, new_report
 from .registry import allocator_reset, controller_reset, fdi_reset, kind_module
+from ..sensors.stage import real_params, real_state
 
 
 
@@ -246,6 +247,7 @@ def prepare(sc: Scenario) -> Prepared:
     lp = L.LoopParams(P, T, F, telem, D, float(sc.dt_s), n_total, bool(sc.wind.enabled), sig, math.cos(tilt), tilt,
                       float(sc.limits.position_error_max_m), float(rotor_speed_sq_max(sc, veh)),
                       sc.modes.two_rotor_axis == "pair", float(t_after), 0.5 * sc.duration_s, int(sc.log_every))
+    lp = lp._replace(real=real_params(sc, veh, float(sc.dt_s)))  # issue 22: IMU, fixes, estimator, motor electrics
     cm = kind_module("controller", sc.controller.kind)
     fm = kind_module("fdi", sc.fdi.kind)
     am = kind_module("allocation", sc.allocation.kind)
@@ -289,7 +291,7 @@ def _new_state(prep: Prepared, seed: int) -> L.LoopState:
     rng_telem = np.random.Generator(np.random.PCG64(ss_telem))
     xw = dryden_initial_state(lp.D, rng_wind)
     i64 = lambda v: np.full(1, v, np.int64)  # noqa: E731
-    return L.LoopState(
+    ls = L.LoopState(
         k=i64(0), status=i64(L.RUNNING), fail_t=np.zeros(1), fail_idx=i64(-1), fail_val=np.zeros(1),
         x=prep.x0.copy(), xn=np.zeros(12), work=rk4_work(), xw=xw, wbuf=np.zeros(lp.D.Ld.shape[1]), y6=np.zeros(6),
         wind_b=np.zeros(6), Rt=np.zeros((3, 3)), rng_wind=rng_wind, rng_noise=rng_noise, rng_telem=rng_telem,
@@ -298,6 +300,7 @@ def _new_state(prep: Prepared, seed: int) -> L.LoopState:
         w_true=np.ones(n), w_plant=np.ones(n), telem_buf=np.zeros((lp.telem.delay + 1, n)), f5=np.zeros(5),
         acc=R.new_accumulators(n), clip=np.zeros(n, np.int64), log=np.empty((prep.n_log, prep.n_channels)),
         i_log=i64(0))
+    return ls._replace(real=real_state(lp.real, prep.scenario, prep.x0, seed, n, lp.telem.delay))
 
 
 def _measured_at_hover(prep: Prepared):

@@ -25,7 +25,9 @@ from .._numba import borrowed, kernel
 from ..allocation.modes import decide_mode
 from ..environment.dryden import DrydenDiscrete, dryden_step
 from ..plant.dynamics import PlantParams, RK4Work, dcm_body_from_earth, motor_lag_step, rk4_step, rotor_forces
+from ..plant.motor import duty_target_sq
 from ..scenarios.trajectory import TrajParams, reference
+from ..sensors.stage import RealParams, RealState, current_telemetry, sensors_real
 from . import records as R
 from .contracts import ControllerOutput, Measured, Report
 from .registry import allocator_step, controller_step, fdi_step
@@ -79,6 +81,7 @@ class LoopParams(NamedTuple):
     t_after: float  # s: metrics "after the climb"
     t_half: float  # s: second-half window
     log_every: int
+    real: RealParams = None  # IMU, fixes, estimator, motor electrics (octoftc.sensors.stage; set by engine.prepare)
 
 
 class LoopState(NamedTuple):
@@ -115,6 +118,7 @@ class LoopState(NamedTuple):
     clip: np.ndarray  # (n,) int64
     log: np.ndarray  # (N, C): rows [0, i_log) written, the rest never read (np.empty)
     i_log: np.ndarray  # (1,) int64
+    real: RealState = None  # the realistic sensors' state (octoftc.sensors.stage; set by engine._new_state)
 
 
 class Context(NamedTuple):
@@ -208,6 +212,8 @@ def advance_one(h, m, n_steps, u_ext, external):
     T = lp.T
     D = lp.D
     tp = lp.telem
+    rp = lp.real
+    rs = S.real
     cp = borrowed(cl.cp[m])
     cs = borrowed(cl.cs[m])
     fp = borrowed(cl.fp[m])
@@ -283,9 +289,13 @@ def advance_one(h, m, n_steps, u_ext, external):
                 wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
                 wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
 
-        # --- sensors (D4): the flight controller sees x + noise; ESC telemetry (optional)
-        for j in range(12):
-            xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
+        # --- sensors (D4): the flight controller sees x + noise; ESC telemetry (optional).
+        # With an [imu] or a real [estimator] (issue 22): the IMU, the fixes and the estimate instead.
+        if rp.on:
+            sensors_real(rp, rs, k, dt, x, u_app, w_plant, wind_b, P, sig, rng_noise, meas)
+        else:
+            for j in range(12):
+                xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
         if tp.enabled:
             buf = telem_buf
             d = buf.shape[0]
@@ -297,6 +307,8 @@ def advance_one(h, m, n_steps, u_ext, external):
                 if k // tp.every >= tp.delay:
                     for i in range(n):
                         rotor_rpm[i] = buf[old, i]
+        if rp.current_on:  # ESC current telemetry (issue 22), on the rpm telemetry's schedule
+            current_telemetry(rp, rs, k, tp.every, tp.delay, speed_act, w_plant, meas.current)
 
         # --- fdi: the report, then the mode rule (D8, D9) when the report changed
         fdi_step(fp, fs, t, dt, meas, u_last, report)
@@ -329,7 +341,11 @@ def advance_one(h, m, n_steps, u_ext, external):
             u_last[i] = u[i]
 
         # --- actuators: motor lag (D5), then the true faults
-        motor_lag_step(speed_rpm, u, P.motor_tau, dt, u_app)
+        if rp.motor.open_loop:  # an open-loop (duty) ESC: towards the speed its voltage gives under the true load
+            duty_target_sq(rp.motor, u, w_true, F.kind, rs.u_esc)
+            motor_lag_step(speed_rpm, rs.u_esc, P.motor_tau, dt, u_app)
+        else:
+            motor_lag_step(speed_rpm, u, P.motor_tau, dt, u_app)
         actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant)
 
         # --- books: metrics and log

@@ -44,7 +44,12 @@ ALLOCATORS = {
     "wls": "octoftc.allocation.wls",
     "trim-subset": "octoftc.allocation.trim_subset",
 }
-STAGES = {"controller": CONTROLLERS, "fdi": FDI_KINDS, "allocation": ALLOCATORS}
+#: The estimator stage (issue 22; octoftc.sensors.estimator): what the controller takes for the state.
+ESTIMATORS = {
+    "ideal": "octoftc.sensors.estimator:ideal",
+    "complementary": "octoftc.sensors.estimator:complementary",
+}
+STAGES = {"controller": CONTROLLERS, "fdi": FDI_KINDS, "allocation": ALLOCATORS, "estimator": ESTIMATORS}
 
 _BY_PARAMS: dict[type, object] = {}  # Params class -> module (filled as kinds are loaded)
 
@@ -93,7 +98,7 @@ def parse_stage(stage: str, data) -> object:
         data = data.model_dump()
     if not isinstance(data, dict):
         raise ConfigError(f"field '{stage}' = {data!r}: must be a table", field=stage, value=data)
-    default = {"controller": "smc", "fdi": "oracle", "allocation": "joint"}[stage]
+    default = {"controller": "smc", "fdi": "oracle", "allocation": "joint", "estimator": "ideal"}[stage]
     kind = data.get("kind", default)
     if not isinstance(kind, str):
         raise ConfigError(f"field '{stage}.kind' = {kind!r}: must be a string; known kinds: "

@@ -1,0 +1,181 @@
+"""IMU model: a 3-axis gyroscope and accelerometer (docs/model.md, section 7.2).
+
+Each axis, sampled every T_s = 1/rate (the same model as the Gazebo IMU plugin that PX4's SITL
+uses, ``gazebo_imu_plugin.cpp`` of PX4/PX4-SITL_gazebo, after Kalibr's IMU noise model):
+
+    y_k = s_k + b_k + (N / sqrt(T_s)) n_k + sigma_vib v_k                      (I1)
+    b_{k+1} = phi b_k + K sqrt(tau/2 (1 - phi^2)) xi_k,   phi = exp(-T_s / tau)  (I2)
+    b_0 ~ N(0, sigma_on^2)  (turn-on bias)                                      (I3)
+
+with s the true signal (body rates for the gyroscope, specific force for the accelerometer),
+N the noise density [unit/sqrt(Hz)], K the bias random walk [unit/s/sqrt(Hz)], tau the bias
+correlation time (None = infinite: b_{k+1} = b_k + K sqrt(T_s) xi_k, a pure random walk),
+sigma_vib an extra white noise per sample and axis standing for vibration (PX4 SIH's figures),
+and n, v, xi independent standard normal draws. The Allan deviation of (I1)-(I2) is
+sqrt(N^2 / tau_A + K^2 tau_A / 3) for tau_A << tau (IEEE Std 952-1997, annex C), so N is the
+deviation at tau_A = 1 s and K the slope +1/2 region (tests/sensors/test_imu.py).
+
+The specific force is what an accelerometer at the centre of gravity measures: the body-axis
+sum of the non-gravitational forces over the mass, (rotor thrust + drag) / m, which equals the
+inertial acceleration minus gravity, in body axes (:func:`specific_force`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, NamedTuple
+
+import numpy as np
+from pydantic import Field, Strict, model_validator
+
+from .._numba import kernel
+from ..plant.dynamics import rotor_forces
+from ..scenarios.stage_config import StrictModel
+
+_NonNeg = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
+_Pos = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
+_Axes = Annotated[list[_NonNeg], Field(min_length=3, max_length=3)]
+
+#: IMU presets. ``px4-iris``: PX4's Gazebo iris (PX4-SITL_gazebo ``models/iris/iris.sdf``, the
+#: ``gazebo_imu_plugin`` block: gyroscopeNoiseDensity 0.00018665, gyroscopeRandomWalk 3.8785e-05,
+#: gyroscopeBiasCorrelationTime 1000, gyroscopeTurnOnBiasSigma 0.0087, accelerometerNoiseDensity
+#: 0.00186, accelerometerRandomWalk 0.006, accelerometerBiasCorrelationTime 300,
+#: accelerometerTurnOnBiasSigma 0.196). ``px4-sih``: PX4's simulation-in-hardware
+#: (``src/modules/simulation/simulator_sih/sih.cpp``: gyro noiseGauss3f(0.14, 0.07, 0.03) rad/s,
+#: accel noiseGauss3f(0.5, 1.7, 1.4) m/s^2 per sample, "from a real flight log", Bulka & Nahon,
+#: ICRA 2018), white only. ``px4-iris-vibration``: the iris IMU plus the SIH figures as
+#: vibration. The rate, 1000 Hz, is an assumption (the loop's rate; an ICM-42688's output data
+#: rate goes to 32 kHz).
+IMU_PRESETS = {
+    "px4-iris": dict(rate_hz=1000.0, gyro_noise_density=1.8665e-4, gyro_random_walk=3.8785e-5,
+                     gyro_bias_correlation_s=1000.0, gyro_turn_on_bias=0.0087, gyro_vibration=[0.0, 0.0, 0.0],
+                     accel_noise_density=1.86e-3, accel_random_walk=6.0e-3, accel_bias_correlation_s=300.0,
+                     accel_turn_on_bias=0.196, accel_vibration=[0.0, 0.0, 0.0]),
+    "px4-sih": dict(rate_hz=1000.0, gyro_noise_density=0.0, gyro_random_walk=0.0, gyro_bias_correlation_s=None,
+                    gyro_turn_on_bias=0.0, gyro_vibration=[0.14, 0.07, 0.03], accel_noise_density=0.0,
+                    accel_random_walk=0.0, accel_bias_correlation_s=None, accel_turn_on_bias=0.0,
+                    accel_vibration=[0.5, 1.7, 1.4]),
+}
+IMU_PRESETS["px4-iris-vibration"] = {**IMU_PRESETS["px4-iris"], "gyro_vibration": [0.14, 0.07, 0.03],
+                                     "accel_vibration": [0.5, 1.7, 1.4]}
+
+
+class ImuConfig(StrictModel):
+    """The scenario's ``[imu]`` table. ``preset`` fills every field not given."""
+
+    preset: Literal["px4-iris", "px4-sih", "px4-iris-vibration"] | None = None
+    rate_hz: _Pos = Field(1000.0, description="sample rate [Hz] (held between samples; at most 1/dt)")
+    gyro_noise_density: _NonNeg = Field(0.0, description="N_g [rad/s/sqrt(Hz)]")
+    gyro_random_walk: _NonNeg = Field(0.0, description="K_g, bias random walk [rad/s^2/sqrt(Hz)]")
+    gyro_bias_correlation_s: _Pos | None = Field(None, description="bias correlation time [s]; None = infinite")
+    gyro_turn_on_bias: _NonNeg = Field(0.0, description="standard deviation of the turn-on bias [rad/s]")
+    gyro_vibration: _Axes = Field([0.0, 0.0, 0.0], description="extra white noise per sample, x y z [rad/s]")
+    accel_noise_density: _NonNeg = Field(0.0, description="N_a [m/s^2/sqrt(Hz)]")
+    accel_random_walk: _NonNeg = Field(0.0, description="K_a [m/s^3/sqrt(Hz)]")
+    accel_bias_correlation_s: _Pos | None = Field(None, description="bias correlation time [s]; None = infinite")
+    accel_turn_on_bias: _NonNeg = Field(0.0, description="standard deviation of the turn-on bias [m/s^2]")
+    accel_vibration: _Axes = Field([0.0, 0.0, 0.0], description="extra white noise per sample, x y z [m/s^2]")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, v):
+        if isinstance(v, dict) and isinstance(v.get("preset"), str) and v["preset"] in IMU_PRESETS:
+            return {**IMU_PRESETS[v["preset"]], **v}
+        return v
+
+
+class ImuParams(NamedTuple):
+    every: int  # loop steps per sample
+    sigma: np.ndarray  # (6,) per-sample white noise: gyro x y z [rad/s], accel x y z [m/s^2]
+    phi: np.ndarray  # (6,) bias Gauss-Markov factor per sample (I2)
+    sigma_b: np.ndarray  # (6,) bias driving noise per sample (I2)
+    turn_on: np.ndarray  # (6,) turn-on bias standard deviations (I3)
+
+
+class ImuState(NamedTuple):
+    bias: np.ndarray  # (6,) current biases
+    y: np.ndarray  # (6,) the last sample: gyro (3) [rad/s], specific force (3) [m/s^2]
+    f: np.ndarray  # (3,) true specific force (scratch)
+    f5: np.ndarray  # (5,) rotor wrench scratch
+
+
+def _bias_terms(K: float, tau, Ts: float) -> tuple[float, float]:
+    if tau is None:
+        return 1.0, K * math.sqrt(Ts)
+    phi = math.exp(-Ts / tau)
+    return phi, K * math.sqrt(0.5 * tau * (1.0 - phi * phi))
+
+
+def imu_params(cfg: ImuConfig | None, dt: float) -> ImuParams:
+    """Per-sample numbers of (I1)-(I3) for a loop step ``dt`` (None: an IMU that is off, never sampled)."""
+    if cfg is None:
+        z = np.zeros(6)
+        return ImuParams(1, z, np.ones(6), z.copy(), z.copy())
+    every = max(1, int(round(1.0 / (cfg.rate_hz * dt))))
+    Ts = every * dt
+    sig = np.empty(6)
+    phi = np.empty(6)
+    sb = np.empty(6)
+    on = np.empty(6)
+    for j, (N, K, tau, b0, vib) in enumerate(
+            ((cfg.gyro_noise_density, cfg.gyro_random_walk, cfg.gyro_bias_correlation_s, cfg.gyro_turn_on_bias,
+              cfg.gyro_vibration),
+             (cfg.accel_noise_density, cfg.accel_random_walk, cfg.accel_bias_correlation_s, cfg.accel_turn_on_bias,
+              cfg.accel_vibration))):
+        p, s = _bias_terms(K, tau, Ts)
+        for a in range(3):
+            sig[3 * j + a] = math.sqrt((N / math.sqrt(Ts)) ** 2 + vib[a] ** 2)
+            phi[3 * j + a] = p
+            sb[3 * j + a] = s
+            on[3 * j + a] = b0
+    return ImuParams(every, sig, phi, sb, on)
+
+
+def imu_state(ip: ImuParams, rng: np.random.Generator) -> ImuState:
+    """The state at turn-on: biases drawn from (I3) with ``rng`` (the IMU's own generator)."""
+    bias = ip.turn_on * rng.standard_normal(6) if np.any(ip.turn_on > 0) else np.zeros(6)
+    return ImuState(bias, np.full(6, np.nan), np.zeros(3), np.zeros(5))
+
+
+@kernel
+def specific_force(x, u, w, wind, P, f5, out):
+    """The specific force in body axes [m/s^2]: (rotor thrust B W u along body z, plus the D1 drag
+    on the air-relative velocity) / m, for the rotor input ``u`` [rpm^2] held at state ``x``.
+    Equals d(V_body)/dt + omega x V_body - R_be (0, 0, g), the inertial acceleration minus gravity."""
+    rotor_forces(u, w, P, f5)
+    Dt = P.Dt
+    m = P.mass
+    out[0] = -Dt[0] * (x[3] - wind[0]) / m
+    out[1] = -Dt[1] * (x[4] - wind[1]) / m
+    out[2] = (f5[0] - Dt[2] * (x[5] - wind[2])) / m
+
+
+@kernel
+def imu_sample(ip, st, omega0, omega1, omega2, rng):
+    """One sample (I1), then the bias step (I2): writes ``st.y`` from the true rates and ``st.f``."""
+    y = st.y
+    b = st.bias
+    f = st.f
+    for j in range(6):
+        s = (omega0 if j == 0 else omega1 if j == 1 else omega2) if j < 3 else f[j - 3]
+        y[j] = s + b[j] + (ip.sigma[j] * rng.standard_normal() if ip.sigma[j] > 0.0 else 0.0)
+    for j in range(6):
+        if ip.sigma_b[j] > 0.0:
+            b[j] = ip.phi[j] * b[j] + ip.sigma_b[j] * rng.standard_normal()
+        elif ip.phi[j] != 1.0:
+            b[j] = ip.phi[j] * b[j]
+
+
+@kernel
+def static_record(ip, st, rng, n_samples, block, out):
+    """A static IMU record for the Allan-deviation test: ``n_samples`` samples at rest (true rates
+    0, specific force ``st.f``), averaged over blocks of ``block`` samples into ``out`` (m, 6)."""
+    m = n_samples // block
+    for i in range(m):
+        acc = np.zeros(6)
+        for _ in range(block):
+            imu_sample(ip, st, 0.0, 0.0, 0.0, rng)
+            for j in range(6):
+                acc[j] += st.y[j]
+        for j in range(6):
+            out[i, j] = acc[j] / block

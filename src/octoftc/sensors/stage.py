@@ -1,0 +1,191 @@
+"""The realistic sensors stage of the loop (issue 22): records, their construction, the kernels.
+
+:class:`RealParams` is ``LoopParams.real`` and :class:`RealState` is ``LoopState.real``; the
+loop (:func:`octoftc.sim.loop.advance_one`) calls :func:`sensors_real` instead of its
+truth-plus-noise sensors only when ``RealParams.on`` (an ``[imu]`` table or an estimator other
+than ``ideal``), :func:`current_telemetry` when the ESC reports current, and the open-loop ESC's
+:func:`octoftc.plant.motor.duty_target_sq` when the vehicle's ESC runs in duty mode. Without
+any of these (every preset of the paper) the loop runs exactly its earlier code.
+
+Fixes (``[fixes]``): position, NED velocity and heading of the true state plus white noise,
+taken every 1/rate and delivered ``delay_s`` later (rounded to whole samples), as the ESC
+telemetry is.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, NamedTuple
+
+import numpy as np
+from pydantic import Field, Strict, model_validator
+
+from .._numba import kernel
+from ..plant.dynamics import dcm_body_from_earth
+from ..plant.motor import MotorParams, currents, motor_params
+from ..scenarios.stage_config import StrictModel
+from . import estimator as E
+from .imu import ImuParams, ImuState, imu_params, imu_sample, imu_state, specific_force
+
+_NonNeg = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
+_Pos = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
+
+#: Fix presets. ``mocap``: the levels of issue 22's reporter (position 1 cm, velocity 2 cm/s,
+#: attitude 1 mrad, taken as the heading's), at 100 Hz, 10 ms late (rate and delay are
+#: assumptions: motion-capture systems stream at 100-360 Hz over a few ms of network). ``gnss``:
+#: PX4 EKF2's defaults for a GNSS receiver (EKF2_GPS_P_NOISE 0.5 m, EKF2_GPS_V_NOISE 0.3 m/s,
+#: EKF2_GPS_DELAY 110 ms) at 5 Hz (an assumption: u-blox M8 receivers' usual navigation rate), and
+#: a compass heading of 0.05 rad (an assumption, about 3 deg).
+FIX_PRESETS = {
+    "mocap": dict(rate_hz=100.0, delay_s=0.01, position_sigma_m=0.01, velocity_sigma_mps=0.02,
+                  heading_sigma_rad=0.001),
+    "gnss": dict(rate_hz=5.0, delay_s=0.11, position_sigma_m=0.5, velocity_sigma_mps=0.3, heading_sigma_rad=0.05),
+}
+
+
+class FixesConfig(StrictModel):
+    """The scenario's ``[fixes]`` table (read by the ``complementary`` estimator). ``preset``
+    fills every field not given."""
+
+    preset: Literal["mocap", "gnss"] | None = None
+    rate_hz: _Pos = Field(100.0, description="fix rate [Hz] (at most 1/dt)")
+    delay_s: _NonNeg = Field(0.0, description="delay from measurement to delivery [s] (whole fix intervals)")
+    position_sigma_m: _NonNeg = Field(0.01, description="white noise on each NED position axis [m]")
+    velocity_sigma_mps: _NonNeg = Field(0.02, description="white noise on each NED velocity axis [m/s]")
+    heading_sigma_rad: _NonNeg = Field(0.001, description="white noise on the heading psi [rad]")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, v):
+        if isinstance(v, dict) and isinstance(v.get("preset"), str) and v["preset"] in FIX_PRESETS:
+            return {**FIX_PRESETS[v["preset"]], **v}
+        return v
+
+
+class FixParams(NamedTuple):
+    every: int  # loop steps per fix
+    delay: int  # fixes
+    sigma: np.ndarray  # (7,): position (3) [m], velocity (3) [m/s], heading [rad]
+
+
+class RealParams(NamedTuple):
+    on: bool  # the realistic sensors path (sensors_real) instead of truth + noise
+    est: E.Params
+    imu_on: bool
+    imu: ImuParams
+    fix: FixParams
+    motor: MotorParams
+    current_on: bool  # ESC current telemetry (telemetry enabled and a [motor] table)
+    current_sigma: float  # A
+
+
+class RealState(NamedTuple):
+    rng_imu: np.random.Generator
+    rng_fix: np.random.Generator
+    rng_cur: np.random.Generator
+    imu: ImuState
+    est: E.State
+    fix_buf: np.ndarray  # (delay + 1, 14): z_p, z_v, z_psi, then p, v_e, psi of the estimate at that time
+    Rt: np.ndarray  # (3, 3) scratch
+    cur_buf: np.ndarray  # (telemetry delay + 1, n)
+    cur: np.ndarray  # (n,) scratch
+    u_esc: np.ndarray  # (n,) open-loop ESC targets [rpm^2]
+
+
+def real_params(sc, vehicle, dt: float) -> RealParams:
+    """``LoopParams.real`` of scenario ``sc`` (off for the paper's idealised sensors)."""
+    est_cfg = getattr(sc, "estimator", None)
+    imu_cfg = getattr(sc, "imu", None)
+    fix_cfg = getattr(sc, "fixes", None)
+    ep = E.build(est_cfg, float(vehicle.gravity_mps2))
+    if ep.kind == E.KIND_COMPLEMENTARY:
+        from ..errors import ConfigError
+
+        if imu_cfg is None:
+            raise ConfigError("field 'estimator.kind' = 'complementary': needs an [imu] table (e.g. imu.preset = "
+                              "'px4-iris')", field="estimator.kind", value="complementary")
+        if fix_cfg is None:
+            raise ConfigError("field 'estimator.kind' = 'complementary': needs a [fixes] table (e.g. fixes.preset = "
+                              "'mocap')", field="estimator.kind", value="complementary")
+    fc = fix_cfg if fix_cfg is not None else FixesConfig()
+    every = max(1, int(round(1.0 / (fc.rate_hz * dt))))
+    delay = int(round(fc.delay_s / (every * dt)))
+    sig = np.array([fc.position_sigma_m] * 3 + [fc.velocity_sigma_mps] * 3 + [fc.heading_sigma_rad])
+    mp = motor_params(vehicle)
+    tm = sc.telemetry
+    cur_sigma = getattr(tm, "current_noise_A", None)
+    return RealParams(imu_cfg is not None or ep.kind != E.KIND_IDEAL, ep, imu_cfg is not None, imu_params(imu_cfg, dt),
+                      FixParams(every, delay, sig), mp, bool(tm.enabled) and mp.on,
+                      float(cur_sigma) if cur_sigma is not None else 0.0)
+
+
+def real_state(rp: RealParams, sc, x0: np.ndarray, seed: int, n: int, telem_delay: int) -> RealState:
+    """``LoopState.real`` at t = 0. Its generators are streams 3, 4, 5 of the run's seed (the
+    wind, noise and telemetry streams 0-2 are untouched)."""
+    gens = [np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(j,)))) for j in (3, 4, 5)]
+    est_cfg = getattr(sc, "estimator", None)
+    return RealState(gens[0], gens[1], gens[2], imu_state(rp.imu, gens[0]), E.init_state(x0, est_cfg),
+                     np.zeros((rp.fix.delay + 1, 14)), np.zeros((3, 3)), np.zeros((telem_delay + 1, n)),
+                     np.zeros(n), np.zeros(n))
+
+
+@kernel
+def sensors_real(rp, rs, k, dt, x, u_app, w_plant, wind_b, P, sig, rng_noise, meas):
+    """The sensors stage with an IMU and/or a real estimator: the IMU sample (held between samples)
+    into ``meas.gyro`` / ``meas.accel``, the fixes, and the estimate into ``meas.x``."""
+    imu = rs.imu
+    y = imu.y
+    if rp.imu_on:
+        if k % rp.imu.every == 0:
+            specific_force(x, u_app, w_plant, wind_b, P, imu.f5, imu.f)
+            imu_sample(rp.imu, imu, x[6], x[7], x[8], rs.rng_imu)
+        for j in range(3):
+            meas.gyro[j] = y[j]
+            meas.accel[j] = y[3 + j]
+    xm = meas.x
+    ep = rp.est
+    if ep.kind == E.KIND_IDEAL:  # the truth plus [noise] (D4), as in the loop's own sensors stage
+        for j in range(12):
+            xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
+        return
+    es = rs.est
+    E.propagate(ep, es, y, dt)
+    fp = rp.fix
+    if k % fp.every == 0:
+        buf = rs.fix_buf
+        d = buf.shape[0]
+        c = k // fp.every
+        row = buf[c % d]
+        Rt = rs.Rt
+        dcm_body_from_earth(x[0], x[1], x[2], Rt)  # earth velocity = R^T (U, V, W)
+        rng = rs.rng_fix
+        for i in range(3):
+            row[i] = x[9 + i] + (fp.sigma[i] * rng.standard_normal() if fp.sigma[i] > 0.0 else 0.0)
+        for i in range(3):
+            ve = Rt[0, i] * x[3] + Rt[1, i] * x[4] + Rt[2, i] * x[5]
+            row[3 + i] = ve + (fp.sigma[3 + i] * rng.standard_normal() if fp.sigma[3 + i] > 0.0 else 0.0)
+        row[6] = x[2] + (fp.sigma[6] * rng.standard_normal() if fp.sigma[6] > 0.0 else 0.0)
+        for i in range(3):
+            row[7 + i] = es.p[i]
+            row[10 + i] = es.v[i]
+        row[13] = E.heading(es.q)
+        if c >= fp.delay:
+            E.fix_update(ep, es, buf[(c - fp.delay) % d], fp.every * dt)
+    E.output(es, y, xm)
+
+
+@kernel
+def current_telemetry(rp, rs, k, every, delay, speed_act, w_plant, out):
+    """ESC current telemetry [A] (M3 of :mod:`octoftc.plant.motor`) with noise, on the rpm
+    telemetry's schedule (a sample every ``every`` steps, ``delay`` samples late)."""
+    buf = rs.cur_buf
+    d = buf.shape[0]
+    if k % every == 0:
+        slot = (k // every) % d
+        currents(rp.motor, speed_act, w_plant, rs.cur)
+        for i in range(rs.cur.shape[0]):
+            buf[slot, i] = rs.cur[i] + (rp.current_sigma * rs.rng_cur.standard_normal() if rp.current_sigma > 0 else 0.0)
+        if k // every >= delay:
+            old = (k // every - delay) % d
+            for i in range(rs.cur.shape[0]):
+                out[i] = buf[old, i]
