@@ -93,11 +93,31 @@ HEXA = {
 }
 
 
+def _real_presets() -> dict:
+    from importlib import resources
+
+    root = resources.files("octoftc") / "presets" / "scenarios"
+    return {p.name[:-5]: p.name for p in sorted(root.iterdir(), key=lambda p: p.name) if p.name.endswith(".toml")}
+
+
+#: Realistic vehicles (issue 22): name -> its scenario preset file, every ``presets/scenarios/*.toml``
+#: (storm8-real, quadx-real, hexa-real; docs/model.md, section 7).
+REAL = _real_presets()
+
+
+def _real(name: str) -> Scenario:
+    import tomllib
+    from importlib import resources
+
+    text = (resources.files("octoftc") / "presets" / "scenarios" / REAL[name]).read_text(encoding="utf-8")
+    return parse_scenario(tomllib.loads(text), source=f"built-in {name}")
+
+
 def builtin_names() -> list[str]:
     names = []
     for c in TABLE4:
         names += [c, f"{c}-paper"]
-    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *RELAXED, *AUTO, *HEXA]
+    return names + ["case1-literal", "case3-printed", "case4-clip", "case5-paper-jr0", "case5-jr0", *SPIN, *SPIN_TRIM, *RELAXED, *AUTO, *HEXA, *REAL]
 
 
 def _spin(name: str, table: dict = SPIN) -> Scenario:
@@ -117,6 +137,8 @@ def builtin_scenario(name: str) -> Scenario:
     if name not in builtin_names():
         raise ConfigError(f"unknown scenario {name!r}; built-ins: {', '.join(builtin_names())} (or a .toml file)",
                           field="scenario", value=name)
+    if name in REAL:
+        return _real(name)
     if name in SPIN:
         return _spin(name)
     if name in RELAXED:

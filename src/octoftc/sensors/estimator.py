@@ -11,25 +11,36 @@
 ``complementary`` (one step of dt; the IMU sample held between samples), with R the estimated
 body-to-earth rotation (quaternion q), f the accelerometer's specific force, omega_y the gyro:
 
-    e   = v x v_hat,  v = (f - b_a)/|f - b_a|,  v_hat = R^T (0, 0, -1)            (C1)  (skipped unless 0.5 g < |f - b_a| < 1.5 g)
+    e   = v x v_hat,  v = f/|f|,  v_hat = R^T (0, 0, -1)     (C1)  (skipped unless 0.5 g < |f| < 1.5 g)
     omega = omega_y - b_g + k_P e,   b_g <- b_g - k_I e dt,   q <- q (x) exp(omega dt / 2)   (C2)
-    a   = R (f - b_a) + (0, 0, g),   v_e <- v_e + a dt,   p <- p + v_e dt             (C3)
+    a   = R f + (0, 0, g) + c,   v_e <- v_e + a dt,   p <- p + v_e dt                     (C3)
 
-(Mahony, Hamel & Pflimlin, IEEE TAC 53(5) 2008, eq. (32), with one vector, gravity). At each
-fix (position z_p, velocity z_v, heading z_psi, taken at t - D and delivered at t), the
+(Mahony, Hamel & Pflimlin, IEEE TAC 53(5) 2008, eq. (32), with one vector, gravity; c is an
+earth-axis acceleration correction). At each fix (position z_p, velocity z_v, attitude z_R, taken at t - D and delivered at t), the
 innovations against the estimate *stored at the measurement time* correct the present one (a
-constant-gain filter with the fix delay of PX4 EKF2's delayed-horizon idea, in its simplest
-form), with T the fix interval and w_c the position bandwidth:
+constant-gain filter with the fix delay handled as in PX4 EKF2's delayed horizon, in its
+simplest form), with T the fix interval and w_c the position bandwidth:
 
-    e_p = z_p - p(t - D),  e_v = z_v - v_e(t - D),  e_psi = wrap(z_psi - psi(t - D))
-    p += 3 w_c T e_p,   v_e += 3 w_c^2 T e_p + k_v T e_v,   b_a -= R^T (w_c^3 T e_p)     (C4)
-    q <- q_z(k_psi T e_psi) (x) q    (a rotation about earth z: psi alone changes)         (C5)
+    e_p = z_p - p(t - D),  e_v = z_v - v_e(t - D),  delta = vex(skew(z_R R(t - D)^T))  (earth axes)
+    p += 3 w_c T e_p,   v_e += 3 w_c^2 T e_p + k_v T e_v,   c += w_c^3 T e_p             (C4)
+    q <- exp(k_R T delta / 2) (x) q,   b_g <- b_g - k_IR T R^T delta                      (C5)
 
-(C4) is the third-order complementary filter p, v, b_a with the characteristic polynomial
-(s + w_c)^3 on the position error. The controller reads Measured.x = (Euler angles of q,
-R^T v_e, omega_y - b_g, p). In hover a horizontal accelerometer bias and a tilt give the same
-measurement: the filter splits them by its gains, and only a yaw motion separates them (the
-bound in tests/sensors/test_estimator.py is stated with that in mind).
+A fix without attitude (``fixes.attitude_sigma_rad`` unset: GNSS with a compass) has only a
+heading: z_R is then the estimate's own roll and pitch with the measured heading, and delta is a
+rotation about earth z. (C4) is the third-order complementary filter (p, v_e, c), characteristic
+polynomial (s + w_c)^3 on the position error; (C5) also integrates the gyro bias the gravity
+vector cannot see (yaw). c absorbs the accelerometer bias and the acceleration error g delta of a
+tilt error; it is not fed back to the attitude. In hover a horizontal accelerometer bias b and a
+tilt b/g give the same specific force (only a yaw motion separates them), so without attitude
+fixes the attitude carries a tilt error of about |b_xy| / g (0.02 rad for the iris's 0.196 m/s^2
+turn-on bias). With attitude fixes (motion capture) the tilt is measured, and the
+accelerometer bias is estimated in body axes from the specific force the attitude predicts in
+quasi-static flight,
+
+    b_a <- b_a + k_b dt (f - b_a + g R^T (0, 0, 1))                                      (C6)
+
+and (C1)-(C3) use f - b_a.
+The controller reads Measured.x = (Euler angles of q, R^T v_e, omega_y - b_g, p).
 """
 
 from __future__ import annotations
@@ -41,6 +52,7 @@ import numpy as np
 from pydantic import Field, Strict
 
 from .._numba import kernel
+from ..plant.dynamics import dcm_body_from_earth
 from ..scenarios.stage_config import StageConfig
 
 _NonNeg = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
@@ -62,11 +74,14 @@ class ComplementaryConfig(StageConfig):
 
     kind: Literal["complementary"] = "complementary"
     attitude_kp: _NonNeg = Field(1.0, description="k_P of (C2) [rad/s per unit error]")
-    attitude_ki: _NonNeg = Field(0.05, description="k_I of (C2), gyro bias [1/s^2]")
-    heading_gain: _NonNeg = Field(1.0, description="k_psi of (C5) [1/s]")
+    attitude_ki: _NonNeg = Field(0.2, description="k_I of (C2), gyro bias [1/s^2]")
+    fix_attitude_gain: _NonNeg = Field(1.0, description="k_R of (C5): attitude (or heading) fix gain [1/s]")
+    fix_attitude_ki: _NonNeg = Field(0.2, description="k_IR of (C5): gyro bias from the fixes [1/s^2]")
+    accel_bias_gain: _NonNeg = Field(0.2, description="k_b of (C6) [1/s] (used with attitude fixes only)")
     position_bandwidth_radps: _Pos = Field(2.0, description="w_c of (C4) [rad/s]")
     velocity_gain: _NonNeg = Field(1.0, description="k_v of (C4) [1/s]")
-    accel_bias: Annotated[bool, Strict()] = Field(True, description="estimate the accelerometer bias (C4)")
+    accel_correction: Annotated[bool, Strict()] = Field(True, description="estimate the acceleration "
+                                                        "correction c of (C3)-(C4) (accelerometer bias, tilt)")
     initial_attitude_error_deg: _Deg3 = Field([0.0, 0.0, 0.0], description="the estimate starts at the true "
                                               "attitude plus these Euler angles (phi, theta, psi) [deg]")
 
@@ -75,30 +90,36 @@ class Params(NamedTuple):
     kind: int  # KIND_IDEAL or KIND_COMPLEMENTARY
     kp: float
     ki: float
-    kpsi: float
+    kR: float
+    kiR: float
+    kb: float  # (C6); 0 without attitude fixes
     k1: float  # 3 w_c
     k2: float  # 3 w_c^2
-    k3: float  # w_c^3 (0 without the bias estimate)
+    k3: float  # w_c^3 (0 without the acceleration correction)
     kv: float
     g: float
 
 
-def build(cfg, g: float) -> Params:
+def build(cfg, g: float, attitude_fixes: bool = False) -> Params:
     if cfg is None or cfg.kind == "ideal":
-        return Params(KIND_IDEAL, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, g)
+        return Params(KIND_IDEAL, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, g)
     w = cfg.position_bandwidth_radps
-    return Params(KIND_COMPLEMENTARY, cfg.attitude_kp, cfg.attitude_ki, cfg.heading_gain, 3 * w, 3 * w * w,
-                  w ** 3 if cfg.accel_bias else 0.0, cfg.velocity_gain, g)
+    return Params(KIND_COMPLEMENTARY, cfg.attitude_kp, cfg.attitude_ki, cfg.fix_attitude_gain, cfg.fix_attitude_ki,
+                  cfg.accel_bias_gain if attitude_fixes else 0.0, 3 * w, 3 * w * w,
+                  w ** 3 if cfg.accel_correction else 0.0, cfg.velocity_gain, g)
 
 
 class State(NamedTuple):
     q: np.ndarray  # (4,) body-to-earth quaternion (w, x, y, z)
     bg: np.ndarray  # (3,) gyro bias estimate [rad/s]
-    ba: np.ndarray  # (3,) accelerometer bias estimate [m/s^2]
+    c: np.ndarray  # (3,) earth-axis acceleration correction c of (C3) [m/s^2]
+    ba: np.ndarray  # (3,) accelerometer bias estimate of (C6), body axes [m/s^2]
     p: np.ndarray  # (3,) NED position [m]
     v: np.ndarray  # (3,) NED velocity [m/s]
     R: np.ndarray  # (3, 3) body-to-earth rotation of q
     psi: np.ndarray  # (1,) the continuous (unwrapped) heading of the output [rad]
+    Rf: np.ndarray  # (3, 3) scratch: the fix's attitude
+    Rh: np.ndarray  # (3, 3) scratch: the estimate's attitude at the fix time
 
 
 def euler_to_quat(phi, theta, psi):
@@ -114,7 +135,8 @@ def init_state(x0: np.ndarray, cfg) -> State:
     err = np.radians(getattr(cfg, "initial_attitude_error_deg", [0.0, 0.0, 0.0]))
     phi, theta, psi = x0[0] + err[0], x0[1] + err[1], x0[2] + err[2]
     q = euler_to_quat(phi, theta, psi)
-    st = State(q, np.zeros(3), np.zeros(3), x0[9:12].copy(), np.zeros(3), np.zeros((3, 3)), np.array([psi]))
+    st = State(q, np.zeros(3), np.zeros(3), np.zeros(3), x0[9:12].copy(), np.zeros(3), np.zeros((3, 3)),
+               np.array([psi]), np.zeros((3, 3)), np.zeros((3, 3)))
     quat_to_dcm(st.q, st.R)
     # the true earth velocity (R_eb of the true attitude times the body velocity)
     qt = euler_to_quat(x0[0], x0[1], x0[2])
@@ -177,6 +199,11 @@ def propagate(ep, es, y, dt):
         e0 = v1 * h2 - v2 * h1
         e1 = v2 * h0 - v0 * h2
         e2 = v0 * h1 - v1 * h0
+        if ep.kb > 0.0:  # (C6): the bias the attitude (pinned by the fixes) predicts
+            kbd = ep.kb * dt
+            ba[0] += kbd * (f0 + g * R[2, 0])
+            ba[1] += kbd * (f1 + g * R[2, 1])
+            ba[2] += kbd * (f2 + g * R[2, 2])
     w0 = y[0] - bg[0] + ep.kp * e0
     w1 = y[1] - bg[1] + ep.kp * e1
     w2 = y[2] - bg[2] + ep.kp * e2
@@ -206,48 +233,79 @@ def propagate(ep, es, y, dt):
     quat_to_dcm(q, R)
     # (C3)
     for i in range(3):
-        a = R[i, 0] * f0 + R[i, 1] * f1 + R[i, 2] * f2 + (g if i == 2 else 0.0)
+        a = R[i, 0] * f0 + R[i, 1] * f1 + R[i, 2] * f2 + (g if i == 2 else 0.0) + es.c[i]
         es.v[i] += a * dt
         es.p[i] += es.v[i] * dt
 
 
 @kernel
+def euler_of(q, out):
+    """3-2-1 Euler angles (phi, theta, psi) of the body-to-earth quaternion q [rad]."""
+    out[0] = math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] * q[1] + q[2] * q[2]))
+    out[1] = math.asin(max(-1.0, min(1.0, 2 * (q[0] * q[2] - q[3] * q[1]))))
+    out[2] = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] * q[2] + q[3] * q[3]))
+
+
+@kernel
 def fix_update(ep, es, z, T):
-    """(C4)-(C5) for one delivered fix ``z`` = (z_p 3, z_v 3, z_psi, p 3, v_e 3, psi at the measurement time)."""
-    R = es.R
+    """(C4)-(C5) for one delivered fix ``z`` = (z_p 3, z_v 3, z Euler angles 3, then p 3, v_e 3 and
+    q 4 of the estimate at the measurement time)."""
     k1 = ep.k1 * T
     k2 = ep.k2 * T
     k3 = ep.k3 * T
     kv = ep.kv * T
-    c0 = 0.0
-    c1 = 0.0
-    c2 = 0.0
     for i in range(3):
-        e_p = z[i] - z[7 + i]
-        e_v = z[3 + i] - z[10 + i]
+        e_p = z[i] - z[9 + i]
+        e_v = z[3 + i] - z[12 + i]
         es.p[i] += k1 * e_p
         es.v[i] += k2 * e_p + kv * e_v
-        if i == 0:
-            c0 = k3 * e_p
-        elif i == 1:
-            c1 = k3 * e_p
-        else:
-            c2 = k3 * e_p
-    for j in range(3):  # b_a -= R^T (w_c^3 T e_p), in body axes
-        es.ba[j] -= R[0, j] * c0 + R[1, j] * c1 + R[2, j] * c2
-    d = ep.kpsi * T * wrap_pi(z[6] - z[13])
-    if d != 0.0:  # (C5): q <- q_z(d) (x) q
-        c = math.cos(0.5 * d)
-        s = math.sin(0.5 * d)
+        es.c[i] += k3 * e_p
+    # (C5): delta = vex of the skew part of z_R R_then^T (earth axes)
+    Rf = es.Rf
+    Rh = es.Rh
+    dcm_body_from_earth(z[6], z[7], z[8], Rf)  # earth -> body: z_R^T
+    quat_to_dcm(z[15:19], Rh)  # body -> earth at the measurement time
+    # D = z_R Rh^T = Rf^T Rh^T, D_ij = sum_k Rf[k, i] Rh[j, k]
+    d01 = 0.0
+    d10 = 0.0
+    d02 = 0.0
+    d20 = 0.0
+    d12 = 0.0
+    d21 = 0.0
+    for k in range(3):
+        d01 += Rf[k, 0] * Rh[1, k]
+        d10 += Rf[k, 1] * Rh[0, k]
+        d02 += Rf[k, 0] * Rh[2, k]
+        d20 += Rf[k, 2] * Rh[0, k]
+        d12 += Rf[k, 1] * Rh[2, k]
+        d21 += Rf[k, 2] * Rh[1, k]
+    a0 = 0.5 * (d21 - d12)
+    a1 = 0.5 * (d02 - d20)
+    a2 = 0.5 * (d10 - d01)
+    R = es.R
+    kb = ep.kiR * T
+    for j in range(3):  # b_g -= k_IR T R^T delta
+        es.bg[j] -= kb * (R[0, j] * a0 + R[1, j] * a1 + R[2, j] * a2)
+    k = ep.kR * T
+    r0 = k * a0
+    r1 = k * a1
+    r2 = k * a2
+    n = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    if n > 0.0:  # q <- exp(k_R T delta / 2) (x) q, a rotation in earth axes
+        c = math.cos(0.5 * n)
+        s = math.sin(0.5 * n) / n
+        b1 = s * r0
+        b2 = s * r1
+        b3 = s * r2
         q = es.q
-        a0 = q[0]
-        a1 = q[1]
-        a2 = q[2]
-        a3 = q[3]
-        q[0] = c * a0 - s * a3
-        q[1] = c * a1 - s * a2
-        q[2] = c * a2 + s * a1
-        q[3] = c * a3 + s * a0
+        q0 = q[0]
+        q1 = q[1]
+        q2 = q[2]
+        q3 = q[3]
+        q[0] = c * q0 - b1 * q1 - b2 * q2 - b3 * q3
+        q[1] = c * q1 + b1 * q0 + b2 * q3 - b3 * q2
+        q[2] = c * q2 - b1 * q3 + b2 * q0 + b3 * q1
+        q[3] = c * q3 + b1 * q2 - b2 * q1 + b3 * q0
         quat_to_dcm(q, R)
 
 

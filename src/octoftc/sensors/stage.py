@@ -31,15 +31,16 @@ _NonNeg = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
 _Pos = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
 
 #: Fix presets. ``mocap``: the levels of issue 22's reporter (position 1 cm, velocity 2 cm/s,
-#: attitude 1 mrad, taken as the heading's), at 100 Hz, 10 ms late (rate and delay are
+#: attitude 1 mrad, roll, pitch and heading), at 100 Hz, 10 ms late (rate and delay are
 #: assumptions: motion-capture systems stream at 100-360 Hz over a few ms of network). ``gnss``:
 #: PX4 EKF2's defaults for a GNSS receiver (EKF2_GPS_P_NOISE 0.5 m, EKF2_GPS_V_NOISE 0.3 m/s,
 #: EKF2_GPS_DELAY 110 ms) at 5 Hz (an assumption: u-blox M8 receivers' usual navigation rate), and
 #: a compass heading of 0.05 rad (an assumption, about 3 deg).
 FIX_PRESETS = {
     "mocap": dict(rate_hz=100.0, delay_s=0.01, position_sigma_m=0.01, velocity_sigma_mps=0.02,
-                  heading_sigma_rad=0.001),
-    "gnss": dict(rate_hz=5.0, delay_s=0.11, position_sigma_m=0.5, velocity_sigma_mps=0.3, heading_sigma_rad=0.05),
+                  heading_sigma_rad=0.001, attitude_sigma_rad=0.001),
+    "gnss": dict(rate_hz=5.0, delay_s=0.11, position_sigma_m=0.5, velocity_sigma_mps=0.3, heading_sigma_rad=0.05,
+                 attitude_sigma_rad=None),
 }
 
 
@@ -53,6 +54,8 @@ class FixesConfig(StrictModel):
     position_sigma_m: _NonNeg = Field(0.01, description="white noise on each NED position axis [m]")
     velocity_sigma_mps: _NonNeg = Field(0.02, description="white noise on each NED velocity axis [m/s]")
     heading_sigma_rad: _NonNeg = Field(0.001, description="white noise on the heading psi [rad]")
+    attitude_sigma_rad: _NonNeg | None = Field(None, description="white noise on roll and pitch [rad] (a motion-"
+                                               "capture pose); None = the fix has a heading only (GNSS, compass)")
 
     @model_validator(mode="before")
     @classmethod
@@ -65,7 +68,8 @@ class FixesConfig(StrictModel):
 class FixParams(NamedTuple):
     every: int  # loop steps per fix
     delay: int  # fixes
-    sigma: np.ndarray  # (7,): position (3) [m], velocity (3) [m/s], heading [rad]
+    sigma: np.ndarray  # (9,): position (3) [m], velocity (3) [m/s], roll, pitch, heading [rad]
+    attitude: bool  # the fix has roll and pitch (else heading only)
 
 
 class RealParams(NamedTuple):
@@ -85,7 +89,7 @@ class RealState(NamedTuple):
     rng_cur: np.random.Generator
     imu: ImuState
     est: E.State
-    fix_buf: np.ndarray  # (delay + 1, 14): z_p, z_v, z_psi, then p, v_e, psi of the estimate at that time
+    fix_buf: np.ndarray  # (delay + 1, 19): z_p, z_v, z Euler angles, then p, v_e, q of the estimate at that time
     Rt: np.ndarray  # (3, 3) scratch
     cur_buf: np.ndarray  # (telemetry delay + 1, n)
     cur: np.ndarray  # (n,) scratch
@@ -97,7 +101,8 @@ def real_params(sc, vehicle, dt: float) -> RealParams:
     est_cfg = getattr(sc, "estimator", None)
     imu_cfg = getattr(sc, "imu", None)
     fix_cfg = getattr(sc, "fixes", None)
-    ep = E.build(est_cfg, float(vehicle.gravity_mps2))
+    att = fix_cfg is not None and fix_cfg.attitude_sigma_rad is not None
+    ep = E.build(est_cfg, float(vehicle.gravity_mps2), att)
     if ep.kind == E.KIND_COMPLEMENTARY:
         from ..errors import ConfigError
 
@@ -110,13 +115,31 @@ def real_params(sc, vehicle, dt: float) -> RealParams:
     fc = fix_cfg if fix_cfg is not None else FixesConfig()
     every = max(1, int(round(1.0 / (fc.rate_hz * dt))))
     delay = int(round(fc.delay_s / (every * dt)))
-    sig = np.array([fc.position_sigma_m] * 3 + [fc.velocity_sigma_mps] * 3 + [fc.heading_sigma_rad])
+    if ep.kind == E.KIND_COMPLEMENTARY:
+        _check_fix_gains(est_cfg, every * dt)
+    sig = np.array([fc.position_sigma_m] * 3 + [fc.velocity_sigma_mps] * 3 + [fc.attitude_sigma_rad or 0.0] * 2
+                   + [fc.heading_sigma_rad])
     mp = motor_params(vehicle)
     tm = sc.telemetry
     cur_sigma = getattr(tm, "current_noise_A", None)
     return RealParams(imu_cfg is not None or ep.kind != E.KIND_IDEAL, ep, imu_cfg is not None, imu_params(imu_cfg, dt),
-                      FixParams(every, delay, sig), mp, bool(tm.enabled) and mp.on,
+                      FixParams(every, delay, sig, att), mp, bool(tm.enabled) and mp.on,
                       float(cur_sigma) if cur_sigma is not None else 0.0)
+
+
+def _check_fix_gains(cfg, T: float) -> None:
+    """(C4)-(C5) apply each fix as a step of gain x T: a step of one (or more) overshoots (the
+    discrete correction is that of the continuous filter only for gain x T << 1)."""
+    from ..errors import ConfigError
+
+    w = cfg.position_bandwidth_radps
+    for field, val, step in (("position_bandwidth_radps", w, 3 * w * T), ("velocity_gain", cfg.velocity_gain,
+                                                                        cfg.velocity_gain * T),
+                             ("fix_attitude_gain", cfg.fix_attitude_gain, cfg.fix_attitude_gain * T)):
+        if step > 0.5:
+            raise ConfigError(f"field 'estimator.{field}' = {val:g}: with fixes every {T:g} s each fix moves the "
+                              f"estimate by {step:.2f} of its innovation (> 0.5); lower it (or raise fixes.rate_hz)",
+                              field=f"estimator.{field}", value=val)
 
 
 def real_state(rp: RealParams, sc, x0: np.ndarray, seed: int, n: int, telem_delay: int) -> RealState:
@@ -125,7 +148,7 @@ def real_state(rp: RealParams, sc, x0: np.ndarray, seed: int, n: int, telem_dela
     gens = [np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(j,)))) for j in (3, 4, 5)]
     est_cfg = getattr(sc, "estimator", None)
     return RealState(gens[0], gens[1], gens[2], imu_state(rp.imu, gens[0]), E.init_state(x0, est_cfg),
-                     np.zeros((rp.fix.delay + 1, 14)), np.zeros((3, 3)), np.zeros((telem_delay + 1, n)),
+                     np.zeros((rp.fix.delay + 1, 19)), np.zeros((3, 3)), np.zeros((telem_delay + 1, n)),
                      np.zeros(n), np.zeros(n))
 
 
@@ -164,11 +187,15 @@ def sensors_real(rp, rs, k, dt, x, u_app, w_plant, wind_b, P, sig, rng_noise, me
         for i in range(3):
             ve = Rt[0, i] * x[3] + Rt[1, i] * x[4] + Rt[2, i] * x[5]
             row[3 + i] = ve + (fp.sigma[3 + i] * rng.standard_normal() if fp.sigma[3 + i] > 0.0 else 0.0)
-        row[6] = x[2] + (fp.sigma[6] * rng.standard_normal() if fp.sigma[6] > 0.0 else 0.0)
+        E.euler_of(es.q, row[6:9])  # the estimate's own angles, replaced by what the fix measures
         for i in range(3):
-            row[7 + i] = es.p[i]
-            row[10 + i] = es.v[i]
-        row[13] = E.heading(es.q)
+            if i == 2 or fp.attitude:
+                row[6 + i] = x[i] + (fp.sigma[6 + i] * rng.standard_normal() if fp.sigma[6 + i] > 0.0 else 0.0)
+        for i in range(3):
+            row[9 + i] = es.p[i]
+            row[12 + i] = es.v[i]
+        for i in range(4):
+            row[15 + i] = es.q[i]
         if c >= fp.delay:
             E.fix_update(ep, es, buf[(c - fp.delay) % d], fp.every * dt)
     E.output(es, y, xm)
