@@ -7,7 +7,8 @@ Usage::
     .venv/bin/python benchmarks/eval_sensors.py --estimator  # complementary estimator on storm8-real, hover
     .venv/bin/python benchmarks/eval_sensors.py --esc        # a propeller loss in flight: rpm vs duty ESC
 
-Each section prints what docs/model.md quotes. The estimator flights hover at the start point
+Each section prints what docs/model.md quotes. ``--esc`` withholds the report (oracle 100 s late) so that the allocator keeps commanding the
+rotor. The estimator flights hover at the start point
 (no climb, no rose) for 30 s, seed 1, and report the estimate's error (Measured.x minus the true
 state) after 5 s: RMS and maximum per state.
 """
@@ -86,7 +87,8 @@ def estimator():
     groups = (("attitude [deg]", ["phi", "theta", "psi"], 180 / math.pi), ("body velocity [m/s]", ["U", "V", "W"], 1),
               ("rates [rad/s]", ["p", "q", "r"], 1), ("position [m]", ["x_e", "y_e", "z_e"], 1))
     runs = [("storm8-real, paper-indoor", {}), ("storm8-real, moderate", {"wind.preset": "moderate"}),
-            ("storm8-real, moderate, gnss fixes", {"wind.preset": "moderate", "fixes": {"preset": "gnss"}}),
+            ("storm8-real, moderate, gnss fixes (w_c = 0.5 rad/s)", {"wind.preset": "moderate", "fixes": {"preset": "gnss"},
+                                                              "estimator.position_bandwidth_radps": 0.5}),
             ("storm8-real, moderate, px4-iris-vibration IMU", {"wind.preset": "moderate",
                                                                 "imu": {"preset": "px4-iris-vibration"}})]
     for label, ch in runs:
@@ -99,7 +101,7 @@ def estimator():
             e = np.array([res.channel(f"{n}_meas")[sel] - res.channel(n)[sel] for n in names]) * k
             print(f"    {g:20s} RMS {np.round(np.sqrt(np.mean(e ** 2, axis=1)), 4)}  max {np.round(np.abs(e).max(1), 4)}")
     res = simulate(_hover(duration_s=12.0, **{"estimator.initial_attitude_error_deg": [8.0, -8.0, 30.0],
-                                              "wind.enabled": False}))
+                                              "wind.enabled": False, "fdi": {"kind": "oracle", "delay_s": 100.0}}))
     t = res.channel("t")
     e = np.degrees(np.abs(np.array([res.channel(f"{n}_meas") - res.channel(n) for n in ("phi", "theta", "psi")])))
     for lim in (1.0, 0.5):
@@ -115,7 +117,7 @@ def esc():
     for mode in ("rpm", "duty"):
         sc = _hover(duration_s=6.0, **{"faults.events": [{"rotor": 3, "onset_s": 4.0, "effectiveness": 0.0}],
                                        "telemetry.noise_rpm": 0.0, "telemetry.current_noise_A": 0.0,
-                                       "wind.enabled": False})
+                                       "wind.enabled": False, "fdi": {"kind": "oracle", "delay_s": 100.0}})
         import octoftc
 
         v = octoftc.load_vehicle("storm8-real")
@@ -126,11 +128,13 @@ def esc():
 
         sim = Simulator(sc)
         sim.advance(3990)
-        before = (sim.rotor_speeds_rpm[2], sim.context.ls.meas.current[2])
+        ls = sim.context.ls
+        before = (sim.rotor_speeds_rpm[2], math.sqrt(ls.u[2]), ls.meas.current[2])
         sim.advance(300)
-        after = (sim.rotor_speeds_rpm[2], sim.context.ls.meas.current[2])
-        print(f"ESC {mode}: rotor 3 before the loss {before[0]:.1f} rpm {before[1]:.3f} A; 0.3 s after "
-              f"{after[0]:.1f} rpm {after[1]:.3f} A")
+        after = (sim.rotor_speeds_rpm[2], math.sqrt(ls.u[2]), ls.meas.current[2])
+        print(f"ESC {mode} (rotor 3's propeller lost at 4 s, not reported): before {before[0]:.1f} rpm (command "
+              f"{before[1]:.1f}) {before[2]:.3f} A; 0.3 s after {after[0]:.1f} rpm (command {after[1]:.1f}) "
+              f"{after[2]:.3f} A")
 
 
 if __name__ == "__main__":
