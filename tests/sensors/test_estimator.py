@@ -85,16 +85,28 @@ def test_deterministic_and_seeded():
     assert not np.array_equal(a.log, c.log)
 
 
+def duty_hover(duration_s):
+    """storm8-real with open-loop (duty) ESCs and a propeller lost at 0.05 s: the duty kernels fly."""
+    import octoftc
+    from octoftc.plant.motor import Motor
+
+    v = octoftc.load_vehicle("storm8-real")
+    return real_hover(duration_s=duration_s, vehicle=v.replace(motor=Motor(**{**v.motor.__dict__, "esc": "duty"})),
+                      **{"faults.events": [{"rotor": 2, "onset_s": 0.05, "effectiveness": 0.0}]})
+
+
 def test_jit_equals_no_jit():
-    code = ("import json; from tests.sensors.test_estimator import real_hover;"
+    """storm8-real (IMU, fixes, complementary estimator, rpm and current telemetry) and its duty-ESC
+    variant with a propeller loss, 0.1 s each, with the JIT disabled against compiled."""
+    code = ("import json; from tests.sensors.test_estimator import real_hover, duty_hover;"
             "from octoftc.sim.engine import simulate;"
-            "print(json.dumps(simulate(real_hover(duration_s=0.1)).log.tolist()))")
+            "print(json.dumps([simulate(f(duration_s=0.1)).log.tolist() for f in (real_hover, duty_hover)]))")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600, cwd=root)
     assert out.returncode == 0, out.stderr[-2000:]
-    np.testing.assert_allclose(np.array(json.loads(out.stdout)), simulate(real_hover(duration_s=0.1)).log,
-                               rtol=1e-9, atol=1e-9)
+    for py, f in zip(json.loads(out.stdout), (real_hover, duty_hover)):
+        np.testing.assert_allclose(np.array(py), simulate(f(duration_s=0.1)).log, rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize("changes,field", [
