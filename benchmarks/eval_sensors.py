@@ -87,7 +87,10 @@ def estimator():
     groups = (("attitude [deg]", ["phi", "theta", "psi"], 180 / math.pi), ("body velocity [m/s]", ["U", "V", "W"], 1),
               ("rates [rad/s]", ["p", "q", "r"], 1), ("position [m]", ["x_e", "y_e", "z_e"], 1))
     runs = [("storm8-real, paper-indoor", {}),
-            ("storm8-real, paper-indoor, mocap fixes without attitude", {"fixes.attitude_sigma_rad": None}), ("storm8-real, moderate", {"wind.preset": "moderate"}),
+            ("storm8-real, paper-indoor, mocap fixes without attitude", {"fixes.attitude_sigma_rad": None}),
+            ("storm8-real, moderate", {"wind.preset": "moderate"}),
+            ("storm8-real, moderate, the estimator's default gains (k_P 1, k_R 1)",
+             {"wind.preset": "moderate", "estimator.attitude_kp": 1.0, "estimator.fix_attitude_gain": 1.0}),
             ("storm8-real, moderate, gnss fixes (w_c = 0.5 rad/s)", {"wind.preset": "moderate", "fixes": {"preset": "gnss"},
                                                               "estimator.position_bandwidth_radps": 0.5}),
             ("storm8-real, moderate, px4-iris-vibration IMU", {"wind.preset": "moderate",
