@@ -81,7 +81,7 @@ from pydantic import ConfigDict, Field
 from .._numba import inline_kernel, kernel
 from ..plant.dynamics import plant_params
 from .decision import DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision, reset_decision
-from .residual import (FrontParams, FrontState, TotalLossTestConfig, build_front, front_step, init_front,
+from .residual import (FrontParams, FrontState, TotalLossTestConfig, build_front, front_step, init_front, lag_input,
                        isolation_fits, reset_front, TotalLossParams, TotalLossState, build_total_loss, init_total_loss,
                        reset_total_loss, total_loss_test, total_loss_variance)
 
@@ -302,6 +302,7 @@ def step(params, state, t, dt, meas, u_cmd, report):
     P = state.P
     n = w.shape[0]
     B = fp.B
+    u_cmd = lag_input(fp, fs, u_cmd)  # with a motor lag: the input the lag model says acted (issue 22)
     if front_step(fp, fs, meas.x, meas.rotor_rpm, u_cmd):
         # arrays bound once (NamedTuple attribute access in a loop costs a refcount pair)
         u_f = fs.u_f

@@ -21,6 +21,13 @@ regressor"): differentiation noise of the measured rates (sigma / dt) becomes ab
 sigma / tau. Unknown to it (and so part of the residual): wind and gusts (D1), sensor noise.
 
 Omega_r uses the rotor-speed telemetry where it is finite, else the commanded speeds.
+
+With a motor lag (the vehicle's ``motor_time_constant_s`` tau_m > 0, D5) the rotors do not
+produce the commands at once: :func:`lag_input` runs the plant's own first-order lag model
+(``plant.dynamics.motor_lag_step``, exact over dt) on the commands and gives the speeds squared
+that acted over the last step, which the kalman detector uses in place of the commands (the
+*lag-aware regressor*, issue 22; docs/model.md section 7). With tau_m = 0 it returns the commands
+themselves, so the paper's vehicle is detected exactly as before.
 """
 
 from __future__ import annotations
@@ -122,6 +129,7 @@ class FrontParams(NamedTuple):
     rpm_to_radps: float
     alpha: float  # LPF coefficient dt / (tau + dt)
     dt: float
+    lag: float  # exp(-dt / tau_m) of the motor lag model (lag_input); 0 = no lag (the commands act at once)
 
 
 class FrontState(NamedTuple):
@@ -130,6 +138,8 @@ class FrontState(NamedTuple):
     u_f: np.ndarray  # (n,) filtered regressor
     y_raw: np.ndarray  # (4,) the unfiltered wrench of the last step (first differences)
     started: np.ndarray  # (1,) int64: number of steps seen
+    om_hat: np.ndarray  # (n,) the lag model's rotor speeds [rpm] (lag_input)
+    u_m: np.ndarray  # (n,) the lag model's speeds squared that acted over the last step [rpm^2]
 
 
 def build_front(plant, dt: float, tau: float) -> FrontParams:
@@ -138,12 +148,14 @@ def build_front(plant, dt: float, tau: float) -> FrontParams:
                        float(plant.Iyy), float(plant.Izz), float(plant.g), float(plant.Jr),
                        np.asarray(plant.Dr, dtype=float).copy(), float(plant.Dt[2]),
                        np.asarray(plant.spin, dtype=float).copy(), float(plant.rpm_to_radps),
-                       float(dt / (tau + dt)), float(dt))
+                       float(dt / (tau + dt)), float(dt),
+                       math.exp(-dt / plant.motor_tau) if plant.motor_tau > 0.0 else 0.0)
 
 
 def init_front(fp: FrontParams) -> FrontState:
     n = fp.B.shape[1]
-    return FrontState(np.zeros(12), np.zeros(4), np.zeros(n), np.zeros(4), np.zeros(1, np.int64))
+    return FrontState(np.zeros(12), np.zeros(4), np.zeros(n), np.zeros(4), np.zeros(1, np.int64), np.zeros(n),
+                      np.zeros(n))
 
 
 @kernel
@@ -153,6 +165,30 @@ def reset_front(fp, fs):
     fs.u_f[:] = 0.0
     fs.y_raw[:] = 0.0
     fs.started[0] = 0
+    fs.om_hat[:] = 0.0
+    fs.u_m[:] = 0.0
+
+
+@inline_kernel
+def lag_input(fp, fs, u_cmd):
+    """The rotor input [rpm^2] that acted over the last step: with a motor lag, the lag model's
+    speeds squared (the plant's convention: the speed at the step's start, then the step of
+    tau_m dOmega/dt = Omega_cmd - Omega with the command ``u_cmd``); without, ``u_cmd`` itself.
+    Call once per step, before :func:`front_step`. The model starts at the first command."""
+    if fp.lag <= 0.0:
+        return u_cmd
+    n = u_cmd.shape[0]
+    om = fs.om_hat
+    um = fs.u_m
+    if fs.started[0] == 0:
+        for i in range(n):
+            om[i] = math.sqrt(u_cmd[i]) if u_cmd[i] > 0.0 else 0.0
+    a = fp.lag
+    for i in range(n):
+        um[i] = om[i] * om[i]
+        c = math.sqrt(u_cmd[i]) if u_cmd[i] > 0.0 else 0.0
+        om[i] = c + (om[i] - c) * a
+    return um
 
 
 @inline_kernel
