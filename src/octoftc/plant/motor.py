@@ -38,35 +38,11 @@ Kernels here are Numba kernels (:mod:`octoftc._numba`); ``NUMBA_DISABLE_JIT=1`` 
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, NamedTuple
-
-from pydantic import ConfigDict, Field, Strict
-from pydantic.dataclasses import dataclass
+from typing import NamedTuple
 
 from .._numba import kernel
 
-_Pos = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
-_NonNeg = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
-
-ESC_MODES = ("rpm", "duty")
-
-
-@dataclass(config=ConfigDict(extra="forbid"), frozen=True)
-class Motor:
-    """The ``[motor]`` table of a vehicle file (None on the paper's vehicles: no electrical model).
-
-    kv_rpm_per_V : K_v, the speed constant [rpm/V] (k_e = 1/K_v V/rpm, k_t = 60/(2 pi K_v) N m/A)
-    resistance_ohm : winding plus ESC resistance R [ohm]
-    no_load_current_A : i_0 [A]
-    battery_V : supply voltage V_bat [V] (duty = V / V_bat, clipped to [0, 1])
-    esc : "rpm" (closed-loop speed) or "duty" (open-loop voltage)
-    """
-
-    kv_rpm_per_V: _Pos
-    resistance_ohm: _NonNeg
-    no_load_current_A: _NonNeg
-    battery_V: _Pos
-    esc: Literal["rpm", "duty"] = "rpm"
+from .motor_table import ESC_MODES, Motor  # noqa: F401  (the [motor] table, importable without Numba)
 
 
 class MotorParams(NamedTuple):

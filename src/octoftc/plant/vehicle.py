@@ -20,7 +20,7 @@ from pydantic import ConfigDict, Field, Strict, ValidationError, ValidationInfo,
 from pydantic.dataclasses import dataclass
 
 from ..errors import ConfigError, config_error_from_pydantic, decode_text, read_text_file
-from .motor import Motor
+from .motor_table import Motor
 
 _CFG = ConfigDict(extra="forbid", strict=False)
 

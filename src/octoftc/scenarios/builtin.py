@@ -193,6 +193,16 @@ def builtin_summary(name: str) -> tuple[list[float], str]:
         if name in table:
             _, w, desc = table[name]
             return [float(v) for v in w], desc
+    if name in REAL:  # read from its preset file, not parsed (no stage kind imported)
+        import tomllib
+        from importlib import resources
+
+        from ..plant.vehicle import load_vehicle
+
+        d = tomllib.loads((resources.files("octoftc") / "presets" / "scenarios" / REAL[name]).read_text("utf-8"))
+        w = (d.get("faults") or {}).get("effectiveness")
+        n = load_vehicle(d.get("vehicle", "storm8")).n_rotors
+        return [float(v) for v in w] if w is not None else [1.0] * n, d.get("description", "")
     if name in AUTO:
         from ..plant.vehicle import load_vehicle
 

@@ -20,8 +20,7 @@ from pydantic import (ConfigDict, Field, SerializeAsAny, Strict, ValidationError
 from ..errors import ConfigError, config_error_from_pydantic, read_text_file
 from ..plant.vehicle import RotorSpeedLimit, Vehicle
 from .stage_config import StageConfig, StrictModel
-from ..sensors.imu import ImuConfig
-from ..sensors.stage import FixesConfig
+from ..sensors.config import FixesConfig, ImuConfig
 
 #: Types of the scenario fields. Strict: a boolean is not a number, a string is not a
 #: number, a float is not an integer; and every float is finite.

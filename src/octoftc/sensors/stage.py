@@ -14,54 +14,17 @@ telemetry is.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
-from pydantic import Field, Strict, model_validator
 
 from .._numba import kernel
 from ..plant.dynamics import dcm_body_from_earth
 from ..plant.motor import MotorParams, currents, motor_params
-from ..scenarios.stage_config import StrictModel
 from . import estimator as E
 from .imu import ImuParams, ImuState, imu_params, imu_sample, imu_state, specific_force
 
-_NonNeg = Annotated[float, Strict(), Field(ge=0.0, allow_inf_nan=False)]
-_Pos = Annotated[float, Strict(), Field(gt=0.0, allow_inf_nan=False)]
-
-#: Fix presets. ``mocap``: the levels of issue 22's reporter (position 1 cm, velocity 2 cm/s,
-#: attitude 1 mrad, roll, pitch and heading), at 100 Hz, 10 ms late (rate and delay are
-#: assumptions: motion-capture systems stream at 100-360 Hz over a few ms of network). ``gnss``:
-#: PX4 EKF2's defaults for a GNSS receiver (EKF2_GPS_P_NOISE 0.5 m, EKF2_GPS_V_NOISE 0.3 m/s,
-#: EKF2_GPS_DELAY 110 ms) at 5 Hz (an assumption: u-blox M8 receivers' usual navigation rate), and
-#: a compass heading of 0.05 rad (an assumption, about 3 deg).
-FIX_PRESETS = {
-    "mocap": dict(rate_hz=100.0, delay_s=0.01, position_sigma_m=0.01, velocity_sigma_mps=0.02,
-                  heading_sigma_rad=0.001, attitude_sigma_rad=0.001),
-    "gnss": dict(rate_hz=5.0, delay_s=0.11, position_sigma_m=0.5, velocity_sigma_mps=0.3, heading_sigma_rad=0.05,
-                 attitude_sigma_rad=None),
-}
-
-
-class FixesConfig(StrictModel):
-    """The scenario's ``[fixes]`` table (read by the ``complementary`` estimator). ``preset``
-    fills every field not given."""
-
-    preset: Literal["mocap", "gnss"] | None = None
-    rate_hz: _Pos = Field(100.0, description="fix rate [Hz] (at most 1/dt)")
-    delay_s: _NonNeg = Field(0.0, description="delay from measurement to delivery [s] (whole fix intervals)")
-    position_sigma_m: _NonNeg = Field(0.01, description="white noise on each NED position axis [m]")
-    velocity_sigma_mps: _NonNeg = Field(0.02, description="white noise on each NED velocity axis [m/s]")
-    heading_sigma_rad: _NonNeg = Field(0.001, description="white noise on the heading psi [rad]")
-    attitude_sigma_rad: _NonNeg | None = Field(None, description="white noise on roll and pitch [rad] (a motion-"
-                                               "capture pose); None = the fix has a heading only (GNSS, compass)")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _preset(cls, v):
-        if isinstance(v, dict) and isinstance(v.get("preset"), str) and v["preset"] in FIX_PRESETS:
-            return {**FIX_PRESETS[v["preset"]], **v}
-        return v
+from .config import FIX_PRESETS, FixesConfig  # noqa: F401  (the [fixes] table, importable without Numba)
 
 
 class FixParams(NamedTuple):
