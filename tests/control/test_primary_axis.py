@@ -244,7 +244,7 @@ def test_schedule_auto_is_the_spin_up_only_where_a_level_trim_exists(storm8):
         demands.append(out.wrench[1:3].copy())
     np.testing.assert_allclose(demands[0], h.wrench[1:3], atol=1e-9)
     dr = -0.1 * h.body_rate[2]
-    np.testing.assert_allclose(demands[1] - demands[0], -(pr.E[-1] @ pr.K[-1][:, 4]) * dr, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(demands[1] - demands[0], -(pr.E[0, -1] @ pr.K[0, -1][:, 4]) * dr, rtol=1e-9, atol=1e-12)
     assert np.abs(demands[1] - demands[0]).max() > 1e-4
 
 

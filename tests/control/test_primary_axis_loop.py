@@ -174,8 +174,13 @@ def test_no_design_is_a_design_error_and_a_no_design_sweep_row():
     # a single rotor within 10 000 rpm: its relaxed hovers need 12 600 rpm or more, so none exists
     single = builtin_scenario("case4-spin").with_(**{"faults.effectiveness": [1.0, 0, 0, 0, 0, 0, 0, 0],
                                                      "limits.rotor_speed_max_rpm": 10000.0})
+    # the set is reported at the first step and has no design: the run ends there, naming it
+    res = simulate(single.with_(duration_s=0.01))
+    assert not res.completed and res.failure["time_s"] == 0.0 and res.failure["healthy_rotors"] == [1]
+    assert "no relaxed hover" in res.failure["reason"]
+    # a design named for the set is made before the flight: a DesignError (exit 2), as before
     with pytest.raises(DesignError) as e:
-        simulate(single.with_(duration_s=0.01))
+        simulate(single.with_(duration_s=0.01, **{"controller.effectiveness": [1.0, 0, 0, 0, 0, 0, 0, 0]}))
     assert isinstance(e.value, ConfigError) and "no relaxed hover" in str(e.value)
     spec = build_spec(scenario="case4-spin", healthy="10000000,00010011", duration_s=2.0, after_s=1.0,
                       rotor_speed_max_rpm=10000.0)

@@ -153,7 +153,7 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     report = new_report(n)
     report.w[:] = w
     out = new_controller_output()
-    wa = np.ascontiguousarray(params.w_alloc)  # the controller's allocation set (rotors = "trim": a subset)
+    wa = np.ascontiguousarray(params.w_alloc[0])  # the controller's allocation set (rotors = "trim": a subset)
     A_alloc = np.ascontiguousarray(weighted_pinv(B[:3], wa))
     D = np.diag([1.0, 1.0 / vehicle.inertia_kgm2[0], 1.0 / vehicle.inertia_kgm2[1]])
     A_minus = np.zeros((n, n, 3))
@@ -209,7 +209,7 @@ _HOVERS: dict = {}
 
 def _hover_of(params, vehicle, w, cfg):
     """The relaxed hover the params were designed about (recomputed; cached per design)."""
-    key = (vehicle, tuple(w), params.s_bar[-1].tobytes())
+    key = (vehicle, tuple(w), params.s_bar[0, -1].tobytes())
     if key not in _HOVERS:
         from .design import select_hover
 
