@@ -67,8 +67,9 @@ def test_auto_position_scale_picks_the_first_stable_scale_and_records_it():
 def test_a_loop_stable_at_the_default_gains_keeps_them(name):
     """The sets whose coupled loop is stable at scale 1 fly exactly as with position_scale = 1."""
     sc = builtin_scenario(name).with_(duration_s=12.0)
-    assert prepare(sc).scenario.controller.position_scale == 1.0
-    a = simulate(sc).metrics
+    ra = simulate(sc)
+    assert [e["design"]["position_scale"] for e in ra.extra["reconfigurations"]] == [1.0]
+    a = ra.metrics
     b = simulate(sc.with_(**{"controller.position_scale": 1.0})).metrics
     for k in ("position_rms_error_m", "tilt_rms_deg", "rotor_speed_max_rpm"):
         assert a[k] == b[k]

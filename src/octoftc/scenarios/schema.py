@@ -245,14 +245,16 @@ class Scenario(_Model):
         """A validated copy with top-level fields or dotted sub-fields changed, e.g.
         ``sc.with_(seed=3, **{"wind.enabled": False})``. A new controller table whose kind pairs
         with another allocator (hook ``DEFAULT_ALLOCATION``) takes it when no allocation is named
-        in ``changes`` and this scenario's is the plain default (``joint``)."""
+        in ``changes``, the controller kind changes, and this scenario's allocator is the plain default
+        (``joint``)."""
         data = self.model_dump()
         ctl = changes.get("controller")
         if ctl is not None and not any(k == "allocation" or k.startswith("allocation.") for k in changes):
             kind = ctl.get("kind", "smc") if isinstance(ctl, dict) else getattr(ctl, "kind", "smc")
             from ..sim.registry import default_allocation
 
-            if default_allocation(kind) is not None and data["allocation"] == _default("allocation").model_dump():
+            if (kind != self.controller.kind and default_allocation(kind) is not None
+                    and data["allocation"] == _default("allocation").model_dump()):
                 data.pop("allocation")  # parse_scenario takes the kind's pairing
         for key, val in changes.items():
             parts = key.split(".")
