@@ -68,6 +68,33 @@ m - 1 steps, and a sequential failure could be attributed to a neighbour (storm8
 seeds 1 and 3: one false alarm in 255 runs). A forced update after k skipped steps weights the
 current sample k times; the rotor's variance is inflated at that moment, so the sample mostly
 moves that rotor.
+
+Simultaneous total losses (``total_joint``, ``joint_margin``; issue 21). Both tests above fit one
+rotor at a time. When several rotors fail in the same instant the residual is the sum of their
+columns: the single-rotor fit then names the rotor closest to the sum (rotors 4, 5, 7 lost: rotor 5
+at 2 ms, then healthy rotor 6), or none explains fit_min of it (six rotors lost: the residual is
+mostly F_z, and the healthy rotors' variances are pinned by q_w, so w_hat never moves and nothing is
+reported until the crash). The detector therefore also tests every *set* of the rotors still
+reported working (:func:`~octoftc.estimation.residual.joint_total_loss_fit`,
+:func:`~octoftc.estimation.residual.joint_set_fit`; at most 255 sets, enumerated only when the
+step's chi-square exceeds the test's threshold, so a healthy step costs four products):
+
+* on the unfiltered residual, the hypothesis "the rotors of S are lost" predicts the residual
+  exactly (no free parameter); the best set, when it has two or more rotors, explains more than
+  ``total_glr`` and at least ``total_fit_min`` of the chi-square for ``total_dwell_s``, is declared
+  lost (all its rotors at once) in place of the single-rotor fast test;
+* on the filtered innovation, the hypothesis "the rotors of S lose a common share" (one parameter,
+  as the single-rotor fit: the low-pass shows a total loss as a growing share of the set's
+  contribution) replaces the single-rotor isolation test when its best set has two or more rotors
+  and explains more than the best single rotor, ``glr_threshold`` and ``fit_min``; after
+  ``isolation_dwell_s`` the variances of all its rotors are inflated, and the filter splits the
+  residual among them.
+
+Sets that explain the data alike cannot be told apart (b_1 + b_5 = b_3 + b_7 at equal commands):
+when the runner-up set comes within ``joint_margin`` (chi-square, 2 ln of their likelihood ratio) of
+the best, only the rotors common to both are isolated; the rest waits for the commands to separate
+the two (each report changes the allocation, and the test runs again on the rotors still reported
+working).
 """
 
 from __future__ import annotations
@@ -83,8 +110,9 @@ from ..plant.dynamics import plant_params
 from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision,
                        reset_decision)
 from .residual import (FrontParams, FrontState, TotalLossTestConfig, build_front, front_step, init_front,
-                       isolation_fits, reset_front, TotalLossParams, TotalLossState, build_total_loss, init_total_loss,
-                       reset_total_loss, total_loss_test, total_loss_variance)
+                       isolation_fits, joint_set_fit, joint_total_loss_fit, reset_front, TotalLossParams,
+                       TotalLossState, build_total_loss, init_total_loss, reset_total_loss, total_loss_test,
+                       total_loss_variance)
 
 KIND = "kalman"
 
@@ -126,6 +154,12 @@ class Config(TotalLossTestConfig):
     update_every: int = Field(8, ge=1, le=20, description=(
         "the covariance and estimate are updated every this many steps, from the low-passed wrench "
         "with its noise variance divided by it (the same information per second); 1 = every step"))
+    joint_margin: float = _f(0.0, 1e9, 9.0, (
+        "joint tests: chi-square by which the best set must beat the runner-up (2 ln of their likelihood "
+        "ratio; 9 = 3 sigma); closer, only the rotors common to both are isolated"), lo_open=False)
+    total_joint: bool = Field(True, description=(
+        "fast total-loss test over sets of rotors: the simultaneous loss of several rotors is declared "
+        "when one set explains the unfiltered residual (else only single-rotor losses are)"))
     decision: DecisionConfig = DecisionConfig()
 
 
@@ -153,6 +187,8 @@ class Params(NamedTuple):
     n_tel: int
     tl: TotalLossParams  # the fast total-loss test
     m_update: int  # update_every
+    joint: bool  # total_joint
+    joint_margin: float
 
 
 class State(NamedTuple):
@@ -180,6 +216,9 @@ class State(NamedTuple):
     k: np.ndarray  # (1,) int64 step counter
     tl: TotalLossState  # the fast total-loss test (e_raw: the unfiltered innovation)
     since: np.ndarray  # (1,) int64 steps since the last measurement update
+    jt: np.ndarray  # (2,) int64 the joint total-loss test: [best set's bit mask last step, steps in a row]
+    jf: np.ndarray  # (2,) int64 the joint isolation test (filtered): [best set's bit mask, steps in a row]
+    cand: np.ndarray  # (n,) int64 scratch: the joint tests' candidate rotors
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -195,7 +234,8 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                   dt / (config.tau_var_s + dt), config.bias_freeze, dt / (config.tau_telemetry_s + dt),
                   int(round(config.telemetry_delay_s / dt)),
                   max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))), build_total_loss(config, dt),
-                  config.update_every)
+                  config.update_every, bool(config.total_joint),
+                  config.joint_margin)
 
 
 def r2_of(params: Params) -> np.ndarray:
@@ -210,7 +250,8 @@ def init_state(params: Params) -> State:
                  np.zeros(4), np.zeros(4),
                  np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4),
                  np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64),
-                 init_total_loss(params.tl, n), np.zeros(1, np.int64))
+                 init_total_loss(params.tl, n), np.zeros(1, np.int64), np.zeros(2, np.int64), np.zeros(2, np.int64),
+                 np.zeros(n, np.int64))
 
 
 @kernel
@@ -240,6 +281,9 @@ def reset(params, state):
     state.ubuf[:, :] = 0.0
     state.k[0] = 0
     state.since[0] = 0
+    state.jt[:] = 0
+    state.jf[:] = 0
+    state.cand[:] = 0
     for j in range(4):
         state.r_inv2[j] = 1.0 / params.r2[j]
     reset_total_loss(params.tl, state.tl)
@@ -352,17 +396,81 @@ def step(params, state, t, dt, meas, u_cmd, report):
                 for i in range(n):
                     s += B[j, i] * Ph[i]
                 e_raw[j] = y_raw[j] - bias[j] - s
-            fast_total, lost = total_loss_test(params.tl, state.tl, B, u_cmd, w, report.w, params.dec.w_total)
-            if lost >= 0:
-                state.dec.total_now[lost] = 1
-                _inflate(P, lost, params.p_isolate)
-                inflated = True
-                for j in range(4):
-                    e_slow[j] = 0.0
+            # several rotors lost at once (module docstring, "Simultaneous total losses"): the
+            # best set of total losses, when it has two or more rotors, takes the step
+            jt = state.jt
+            multi = 0
+            if params.joint:
+                tlp = params.tl
+                Er, Cb, mask, C2, mask2 = joint_total_loss_fit(B, u_cmd, w, report.w, e_raw, state.tl.r_inv2_raw,
+                                                               state.cand, tlp.glr)
+                size = 0
+                for i in range(n):
+                    size += (mask >> i) & 1
+                if size >= 2 and Er - Cb > tlp.glr and Cb <= (1.0 - tlp.fit_min) * Er:
+                    # two sets that explain the step alike (e.g. {1, 5} and {3, 7} at equal commands):
+                    # only the rotors lost under both
+                    multi = mask if C2 - Cb >= params.joint_margin else mask & mask2
+            if multi != 0:
+                if jt[0] == multi:
+                    jt[1] += 1
+                else:
+                    jt[0] = multi
+                    jt[1] = 1
+                state.tl.count[:] = 0
+                fast_total = True
+                if jt[1] == params.tl.n_total:
+                    for i in range(n):
+                        if (multi >> i) & 1:
+                            state.dec.total_now[i] = 1
+                            _inflate(P, i, params.p_isolate)
+                    inflated = True
+                    for j in range(4):
+                        e_slow[j] = 0.0
+            else:
+                jt[0] = 0
+                jt[1] = 0
+                fast_total, lost = total_loss_test(params.tl, state.tl, B, u_cmd, w, report.w, params.dec.w_total)
+                if lost >= 0:
+                    state.dec.total_now[lost] = 1
+                    _inflate(P, lost, params.p_isolate)
+                    inflated = True
+                    for j in range(4):
+                        e_slow[j] = 0.0
         Jm = J[imax]
         state.stat[0] = J_slow[smax]
         state.stat[1] = Jm
         fast_ok = Jm > params.glr and Jm >= params.fit_min * E
+        # the same test over sets of rotors sharing one loss (module docstring): when the best set
+        # has two or more rotors it replaces the single-rotor fast test, and after the dwell all
+        # of its rotors' variances are inflated
+        jf = state.jf
+        fmulti = 0
+        if params.joint:
+            Ef, Jf, fmask, Jf2, fmask2 = joint_set_fit(B, u_f, w, report.w, e, r_inv2, state.cand, params.glr)
+            fsize = 0
+            for i in range(n):
+                fsize += (fmask >> i) & 1
+            if fsize >= 2 and Jf > params.glr and Jf >= params.fit_min * Ef and Jf > Jm:
+                fmulti = fmask if Jf - Jf2 >= params.joint_margin else fmask & fmask2
+        if fmulti != 0:
+            fast_ok = False
+            fast_total = True  # the second stage is frozen, the update runs at the full rate
+            if jf[0] == fmulti:
+                jf[1] += 1
+            else:
+                jf[0] = fmulti
+                jf[1] = 1
+            if jf[1] == n_iso:
+                for i in range(n):
+                    if (fmulti >> i) & 1:
+                        _inflate(P, i, params.p_isolate)
+                inflated = True
+                for j in range(4):
+                    e_slow[j] = 0.0
+        else:
+            jf[0] = 0
+            jf[1] = 0
         slow_ok = J_slow[smax] > params.glr_slow and J_slow[smax] >= params.fit_min * Es
         isolating = False
         tel_num = state.tel_num

@@ -380,3 +380,151 @@ def isolation_fits(B, u_f, e, e_slow, r_inv2, w, delta, J, d_slow, J_slow):
         if Jsi > J_slow[smax]:
             smax = i
     return E, Es, imax, smax
+
+
+@kernel
+def joint_total_loss_fit(B, u_cmd, w, rep_w, e_raw, r_inv2_raw, cand, gate):
+    """The best explanation of the unfiltered residual by the *simultaneous total loss* of a set
+    of rotors (the multi-rotor hypothesis of the fast total-loss test).
+
+    Under the hypothesis "the rotors of S are lost" the step's residual is
+    e_raw + sum_{i in S} h_i with h_i = B[:, i] u_cmd[i] w[i]: a total loss removes the rotor's
+    whole modelled contribution, so each hypothesis has no free parameter and they are compared by
+    their chi-square C_S = ||e_raw + H_S 1||^2_R alone (a multiple-hypothesis GLR over the 2^m - 1
+    sets of the m candidates). The candidates are the rotors still reported working
+    (``rep_w[i] > 0``) whose column is not zero (``u_cmd[i] w[i] > 0``: a rotor that is not spun
+    explains nothing). Enumerated in Gray-code order: one column added or removed per set, 4 rows
+    each, at most 255 sets for 8 rotors.
+
+    ``cand`` (n,) int64 is scratch. The sets are enumerated only when E > ``gate`` (the test's
+    threshold: no set can then reduce the chi-square by more than it), so that a healthy step
+    costs the four products of E. Returns (E, C_best, mask, C_second, mask_second): the total
+    chi-square of e_raw, the best set's chi-square and its rotor bit mask (bit i = rotor i; 0
+    when there is no candidate, E <= gate, or no set lowers the chi-square), and the same for the
+    runner-up set (the two are told apart by C_second - C_best).
+    """
+    n = u_cmd.shape[0]
+    E = 0.0
+    for j in range(4):
+        E += e_raw[j] * e_raw[j] * r_inv2_raw[j]
+    best = E
+    best_mask = 0
+    second = E
+    second_mask = 0
+    if E <= gate:
+        return E, best, best_mask, second, second_mask
+    m = 0
+    for i in range(n):
+        if rep_w[i] > 0.0 and u_cmd[i] * w[i] > 0.0:
+            cand[m] = i
+            m += 1
+    r0 = e_raw[0]
+    r1 = e_raw[1]
+    r2 = e_raw[2]
+    r3 = e_raw[3]
+    gray = 0
+    for k in range(1, 1 << m):
+        # the bit that changes between Gray codes k - 1 and k: the lowest set bit of k
+        b = 0
+        while ((k >> b) & 1) == 0:
+            b += 1
+        i = cand[b]
+        hi = u_cmd[i] * w[i]
+        sgn = 1.0
+        if (gray >> b) & 1:
+            sgn = -1.0
+        gray ^= 1 << b
+        f = sgn * hi
+        r0 += f * B[0, i]
+        r1 += f * B[1, i]
+        r2 += f * B[2, i]
+        r3 += f * B[3, i]
+        C = r0 * r0 * r_inv2_raw[0] + r1 * r1 * r_inv2_raw[1] + r2 * r2 * r_inv2_raw[2] + r3 * r3 * r_inv2_raw[3]
+        if C < second:
+            mm = 0
+            for bb in range(m):
+                if (gray >> bb) & 1:
+                    mm |= 1 << cand[bb]
+            if C < best:
+                second = best
+                second_mask = best_mask
+                best = C
+                best_mask = mm
+            else:
+                second = C
+                second_mask = mm
+    return E, best, best_mask, second, second_mask
+
+
+@kernel
+def joint_set_fit(B, u, w, rep_w, e, r_inv2, cand, gate):
+    """The best explanation of a (filtered) residual by a *common loss of a set of rotors*.
+
+    Hypothesis "the rotors of S lose the same share alpha > 0 of their modelled contribution":
+    e ~= -alpha h_S, h_S = sum_{i in S} B[:, i] u[i] w[i]. Each hypothesis has one free parameter,
+    as the single-rotor fit (:func:`single_rotor_fit`, the sets of one rotor), so they are compared
+    by the chi-square they explain, J_S = (h_S' R^-1 e)^2 / (h_S' R^-1 h_S) when h_S' R^-1 e < 0
+    (a loss; else 0). On the low-passed residual a total loss at t0 appears as
+    -(1 - exp(-(t - t0) / tau)) h_S: a common share, which this fit follows through the filter's
+    transient. The candidates, the Gray-code enumeration and the gate are those of
+    :func:`joint_total_loss_fit`.
+
+    Returns (E, J_best, mask, J_second, mask_second): the total chi-square of e, the best set's
+    explained chi-square and its bit mask (0 when E <= gate or there is no candidate), and the
+    same for the runner-up set.
+    """
+    n = u.shape[0]
+    E = 0.0
+    for j in range(4):
+        E += e[j] * e[j] * r_inv2[j]
+    best = 0.0
+    best_mask = 0
+    second = 0.0
+    second_mask = 0
+    if E <= gate:
+        return E, best, best_mask, second, second_mask
+    m = 0
+    for i in range(n):
+        if rep_w[i] > 0.0 and u[i] * w[i] > 0.0:
+            cand[m] = i
+            m += 1
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    gray = 0
+    for k in range(1, 1 << m):
+        b = 0
+        while ((k >> b) & 1) == 0:
+            b += 1
+        i = cand[b]
+        hi = u[i] * w[i]
+        if (gray >> b) & 1:
+            hi = -hi
+        gray ^= 1 << b
+        s0 += hi * B[0, i]
+        s1 += hi * B[1, i]
+        s2 += hi * B[2, i]
+        s3 += hi * B[3, i]
+        a = (s0 * e[0] * r_inv2[0] + s1 * e[1] * r_inv2[1] + s2 * e[2] * r_inv2[2] + s3 * e[3] * r_inv2[3])
+        c = s0 * s0 * r_inv2[0] + s1 * s1 * r_inv2[1] + s2 * s2 * r_inv2[2] + s3 * s3 * r_inv2[3]
+        if a < 0.0 and c > 0.0:
+            J = a * a / c
+            alpha = -a / c
+            if alpha > 1.01:  # no more than the whole contribution (the chi-square of the clipped share)
+                ratio = 1.01 / alpha
+                J *= 2.0 * ratio - ratio * ratio
+            if J > second:
+                mm = 0
+                for bb in range(m):
+                    if (gray >> bb) & 1:
+                        mm |= 1 << cand[bb]
+                if J > best:
+                    second = best
+                    second_mask = best_mask
+                    best = J
+                    best_mask = mm
+                else:
+                    second = J
+                    second_mask = mm
+    return E, best, best_mask, second, second_mask
