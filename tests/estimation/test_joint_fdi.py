@@ -39,11 +39,24 @@ def test_joint_total_loss_fit_finds_the_lost_set(lost):
     e = _loss(B, u, lost)
     E, C, mask, C2, mask2 = joint_total_loss_fit(B, u, w, np.ones(8), e, R_INV2_RAW, np.zeros(8, np.int64), 200.0)
     assert mask == _mask(lost) and C < 1e-9 * E and C2 > C
-    # a rotor already reported lost is no candidate: the rest of the set is found
-    rep = np.ones(8)
-    rep[lost[0] - 1] = 0.0
+    # a rotor that is not spun explains nothing: the rest of the set is found
+    u2 = u.copy()
+    u2[lost[0] - 1] = 0.0
     e2 = _loss(B, u, lost[1:])
-    assert joint_total_loss_fit(B, u, w, rep, e2, R_INV2_RAW, np.zeros(8, np.int64), 0.0)[2] == _mask(lost[1:])
+    assert joint_total_loss_fit(B, u2, w, np.ones(8), e2, R_INV2_RAW, np.zeros(8, np.int64), 0.0)[2] == _mask(lost[1:])
+
+
+def test_a_just_reported_rotor_explains_its_own_residual():
+    """Rotor 6 reported lost while its estimate still carries its contribution: the residual is
+    rotor 6's, not a set of its healthy neighbours' (the candidates include reported rotors)."""
+    B = _B()
+    u = np.full(8, U_HOVER)
+    rep = np.ones(8)
+    rep[5] = 0.0
+    e = _loss(B, u, (6,))
+    cand = np.zeros(8, np.int64)
+    assert joint_total_loss_fit(B, u, np.ones(8), rep, e, R_INV2_RAW, cand, 0.0)[2] == _mask((6,))
+    assert joint_set_fit(B, u, np.ones(8), rep, 0.4 * e, R_INV2, cand, 0.0)[2] == _mask((6,))
 
 
 def test_joint_tests_are_silent_below_their_gate():

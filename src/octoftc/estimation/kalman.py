@@ -93,8 +93,10 @@ step's chi-square exceeds the test's threshold, so a healthy step costs four pro
 Sets that explain the data alike cannot be told apart (b_1 + b_5 = b_3 + b_7 at equal commands):
 when the runner-up set comes within ``joint_margin`` (chi-square, 2 ln of their likelihood ratio) of
 the best, only the rotors common to both are isolated; the rest waits for the commands to separate
-the two (each report changes the allocation, and the test runs again on the rotors still reported
-working).
+the two (each report changes the allocation, and the test runs again). The candidates include
+the rotors already reported lost (while a just-reported rotor's estimate still carries its
+contribution, the residual is that rotor's, not a set of its neighbours'); a set acts when it has
+two or more rotors, at least one of them still reported working.
 """
 
 from __future__ import annotations
@@ -405,9 +407,12 @@ def step(params, state, t, dt, meas, u_cmd, report):
                 Er, Cb, mask, C2, mask2 = joint_total_loss_fit(B, u_cmd, w, report.w, e_raw, state.tl.r_inv2_raw,
                                                                state.cand, tlp.glr)
                 size = 0
+                new = 0
                 for i in range(n):
                     size += (mask >> i) & 1
-                if size >= 2 and Er - Cb > tlp.glr and Cb <= (1.0 - tlp.fit_min) * Er:
+                    if report.w[i] > 0.0:
+                        new += (mask >> i) & 1
+                if size >= 2 and new >= 1 and Er - Cb > tlp.glr and Cb <= (1.0 - tlp.fit_min) * Er:
                     # two sets that explain the step alike (e.g. {1, 5} and {3, 7} at equal commands):
                     # only the rotors lost under both
                     multi = mask if C2 - Cb >= params.joint_margin else mask & mask2
@@ -449,9 +454,12 @@ def step(params, state, t, dt, meas, u_cmd, report):
         if params.joint:
             Ef, Jf, fmask, Jf2, fmask2 = joint_set_fit(B, u_f, w, report.w, e, r_inv2, state.cand, params.glr)
             fsize = 0
+            fnew = 0
             for i in range(n):
                 fsize += (fmask >> i) & 1
-            if fsize >= 2 and Jf > params.glr and Jf >= params.fit_min * Ef and Jf > Jm:
+                if report.w[i] > 0.0:
+                    fnew += (fmask >> i) & 1
+            if fsize >= 2 and fnew >= 1 and Jf > params.glr and Jf >= params.fit_min * Ef and Jf > Jm:
                 fmulti = fmask if Jf - Jf2 >= params.joint_margin else fmask & fmask2
         if fmulti != 0:
             fast_ok = False

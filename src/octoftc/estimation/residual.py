@@ -391,9 +391,12 @@ def joint_total_loss_fit(B, u_cmd, w, rep_w, e_raw, r_inv2_raw, cand, gate):
     e_raw + sum_{i in S} h_i with h_i = B[:, i] u_cmd[i] w[i]: a total loss removes the rotor's
     whole modelled contribution, so each hypothesis has no free parameter and they are compared by
     their chi-square C_S = ||e_raw + H_S 1||^2_R alone (a multiple-hypothesis GLR over the 2^m - 1
-    sets of the m candidates). The candidates are the rotors still reported working
-    (``rep_w[i] > 0``) whose column is not zero (``u_cmd[i] w[i] > 0``: a rotor that is not spun
-    explains nothing). Enumerated in Gray-code order: one column added or removed per set, 4 rows
+    sets of the m candidates). The candidates are the rotors whose column is not zero
+    (``u_cmd[i] w[i] > 0``: a rotor that is not spun explains nothing), *including* the rotors
+    already reported lost: while the estimate w of a just-reported rotor still carries its old
+    contribution, the residual is explained by that rotor, not by a set of its healthy neighbours
+    (``rep_w`` is kept in the signature for the callers; the caller decides what a set that holds
+    reported rotors means). Enumerated in Gray-code order: one column added or removed per set, 4 rows
     each, at most 255 sets for 8 rotors.
 
     ``cand`` (n,) int64 is scratch. The sets are enumerated only when E > ``gate`` (the test's
@@ -415,7 +418,7 @@ def joint_total_loss_fit(B, u_cmd, w, rep_w, e_raw, r_inv2_raw, cand, gate):
         return E, best, best_mask, second, second_mask
     m = 0
     for i in range(n):
-        if rep_w[i] > 0.0 and u_cmd[i] * w[i] > 0.0:
+        if u_cmd[i] * w[i] > 0.0:
             cand[m] = i
             m += 1
     r0 = e_raw[0]
@@ -485,7 +488,7 @@ def joint_set_fit(B, u, w, rep_w, e, r_inv2, cand, gate):
         return E, best, best_mask, second, second_mask
     m = 0
     for i in range(n):
-        if rep_w[i] > 0.0 and u[i] * w[i] > 0.0:
+        if u[i] * w[i] > 0.0:
             cand[m] = i
             m += 1
     s0 = 0.0
