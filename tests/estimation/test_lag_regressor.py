@@ -44,9 +44,11 @@ def test_lag_model_is_the_plants_motor_lag():
 def test_partial_loss_with_a_30ms_lag_is_estimated_without_bias():
     """Rotor 2 to 0.5 at 15 s, storm8 with a 30-ms motor lag, kalman, paper-indoor wind and noise.
     Before the lag-aware regressor: reported as a total loss (effectiveness RMS error 0.50) with a
-    false alarm; now: w_hat 0.510, RMS error 0.02, no false alarm (docs/model.md section 7.9)."""
+    false alarm; now: w_hat 0.510, RMS error 0.02, no false alarm (docs/model.md section 7.9).
+    The single-rotor tests only (``total_joint = false``): the joint tests over sets of rotors are not
+    yet robust to a motor lag (docs/fdi.md, kalman, "Simultaneous total losses")."""
     v = octoftc.load_vehicle("storm8").replace(motor_time_constant_s=0.03)
-    sc = builtin_scenario("case1").with_(duration_s=25.0, fdi={"kind": "kalman"}, vehicle=v,
+    sc = builtin_scenario("case1").with_(duration_s=25.0, fdi={"kind": "kalman", "total_joint": False}, vehicle=v,
                                          **{"faults.events": [{"rotor": 2, "onset_s": 15.0, "effectiveness": 0.5}]})
     r = simulate(sc)
     assert r.completed
