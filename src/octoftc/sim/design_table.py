@@ -119,7 +119,6 @@ class DesignTable:
             raise ValueError(f"a design table needs at most {MAX_TABLE_ROTORS} rotors (got {n})")
         self.key, self.n, self.mode_select, self.ctx = key, n, mode_select, ctx
         self.parts = {"controller": controller, "allocation": allocation}
-        self._memo: dict[int, dict] = {}
         self.built = 0  # entries designed by this object (not read from memory or disk)
 
     @property
@@ -128,16 +127,13 @@ class DesignTable:
 
     def entry(self, s: int) -> dict:
         """The entry of healthy-set index ``s``: from memory, else from disk, else designed now."""
-        e = self._memo.get(s)
-        if e is None:
-            e = _SHARED.get((self.key, s))
+        e = _SHARED.get((self.key, s))
         if e is None:
             e = self._load(s)
             if e is None:
                 e = self._design(s)
                 self._store(s, e)
             _SHARED[(self.key, s)] = e
-        self._memo[s] = e
         return e
 
     def build_all(self, progress=None) -> int:

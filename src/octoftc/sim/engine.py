@@ -327,11 +327,11 @@ def build_fdi(fm, config, vehicle: Vehicle, dt: float, B, F: L.FaultParams):
     return fm.build(config, vehicle, dt, B)
 
 
-def install(prep: Prepared, s: int) -> bool:
+def install(prep: Prepared, s: int) -> tuple[bool, dict]:
     """Install the designs and mode of healthy-set index ``s`` from the run's design table into its
-    loop parameters (in place; the loop is paused on ``s``). Returns False when the controller kind
-    has no design for the set and needs one (hook ``NEEDS_DESIGN``): the run then ends (status
-    NO_DESIGN), and ``s`` stays uninstalled."""
+    loop parameters (in place; the loop is paused on ``s``). Returns (installed, the entry):
+    installed is False when the controller kind has no design for the set and needs one (hook
+    ``NEEDS_DESIGN``): the run then ends (status NO_DESIGN), and ``s`` stays uninstalled."""
     e = prep.table.entry(s)
     cm, _, am = prep.modules
     rc = prep.lp.rc
@@ -341,9 +341,9 @@ def install(prep: Prepared, s: int) -> bool:
     if "controller" in e:
         cm.install_set(prep.cp, s, e["controller"])
         if e["controller"] is None and getattr(cm, "NEEDS_DESIGN", False):
-            return False
+            return False, e
     rc.known[s] = 1
-    return True
+    return True, e
 
 
 def _speed0(prep: Prepared) -> np.ndarray:
@@ -560,8 +560,7 @@ class Simulator:
         alone) and record it, or end the run if the controller has no design for the set."""
         ls = self.context.ls
         t = float(ls.k[0] * self.scenario.dt_s)
-        ok = install(self.prepared, s)
-        e = self.prepared.table.entry(s)
+        ok, e = install(self.prepared, s)
         c = e.get("controller")
         healthy = [i + 1 for i in range(self.n_rotors) if (s >> i) & 1]
         self.reconfigurations.append({"time_s": t, "healthy_rotors": healthy,
