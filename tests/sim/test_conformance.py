@@ -2,7 +2,9 @@
 
 For each kind: hover holds, the run is deterministic, the compiled and the uncompiled
 (NUMBA_DISABLE_JIT=1) loops agree, and bad parameters are rejected naming the field.
-A kind added to :mod:`octoftc.sim.registry` is picked up here without an edit.
+A kind added to :mod:`octoftc.sim.registry` is picked up here without an edit; a kind registered
+at run time (a test's throwaway kind: tests/sim/test_throwaway_kind.py) runs the same checks
+through :func:`combo` and the functions below.
 """
 
 import json
@@ -31,17 +33,23 @@ def conformance_set(c):
     return {} if w is None else {"faults.effectiveness": [float(v) for v in w], "faults.onset_s": 0.0}
 
 
+def combo(stage, kind):
+    """(stage, kind, scenario changes) of one registered kind: how the suite flies it."""
+    if stage == "controller":
+        return (stage, kind, {"controller": {"kind": kind}, "allocation": {"kind": PAIRS.get(kind, "joint")},
+                              **conformance_set(kind)})
+    if stage == "allocation":
+        return (stage, kind, {"controller": {"kind": CONTROLLER_FOR_ALLOCATOR.get(kind, "smc")},
+                              "allocation": {"kind": kind}})
+    return (stage, kind, {stage: {"kind": kind}})
+
+
 def combos():
-    out = []
-    for c in registry.CONTROLLERS:
-        out.append(("controller", c, {"controller": {"kind": c}, "allocation": {"kind": PAIRS.get(c, "joint")},
-                                      **conformance_set(c)}))
-    for a in registry.ALLOCATORS:
-        c = CONTROLLER_FOR_ALLOCATOR.get(a, "smc")
-        out.append(("allocation", a, {"controller": {"kind": c}, "allocation": {"kind": a}}))
-    for f in registry.FDI_KINDS:
-        out.append(("fdi", f, {"fdi": {"kind": f}}))
-    return out
+    """Every kind of the registry's tables as they are now (a kind registered later, e.g. by a
+    test's fixture, is flown through :func:`combo` and the check functions below)."""
+    return [combo(stage, k) for stage, table in (("controller", registry.CONTROLLERS),
+                                                 ("allocation", registry.ALLOCATORS), ("fdi", registry.FDI_KINDS))
+            for k in table]
 
 
 COMBOS = combos()
@@ -81,15 +89,26 @@ def test_deterministic(stage, kind, changes):
 
 def test_jit_equals_no_jit():
     """One subprocess with the JIT disabled flies every combination for 0.1 s."""
-    code = ("import json, sys; from tests.sim.test_conformance import COMBOS, hover;"
+    check_jit_equals_no_jit(COMBOS)
+
+
+def check_jit_equals_no_jit(combos):
+    """Fly ``combos`` for 0.1 s with the JIT on here and off in a subprocess: the logs agree. The
+    subprocess is given the kinds registered at run time (``registry.added_kinds``) and ``sys.path``."""
+    kinds = registry.added_kinds()
+    code = ("import json, sys; sys.path += json.loads(sys.argv[1]); from octoftc.sim import registry;"
+            "registry.add_kinds(json.loads(sys.argv[2])); from tests.sim.test_conformance import hover;"
             "from octoftc.sim.engine import simulate;"
-            "print(json.dumps([simulate(hover(ch, duration_s=0.1)).log.tolist() for _, _, ch in COMBOS]))")
+            "print(json.dumps([simulate(hover(ch, duration_s=0.1)).log.tolist() for ch in json.loads(sys.argv[3])]))")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600, cwd=root)
+    args = [json.dumps([p for p in sys.path if p]), json.dumps(kinds), json.dumps([ch for _, _, ch in combos])]
+    out = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, timeout=600,
+                         cwd=root)
     assert out.returncode == 0, out.stderr[-2000:]
     logs = json.loads(out.stdout)
-    for (stage, kind, ch), py in zip(COMBOS, logs):
+    assert len(logs) == len(combos)
+    for (stage, kind, ch), py in zip(combos, logs):
         jit = simulate(hover(ch, duration_s=0.1)).log
         np.testing.assert_allclose(np.array(py), jit, rtol=1e-9, atol=1e-9, err_msg=f"{stage} {kind}")
 

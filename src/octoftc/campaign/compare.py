@@ -3,8 +3,8 @@ x fault set x onset x seed, flown through the sweep machinery (:func:`run_sweep`
 report (``DIR/report.md`` with figures in ``DIR/figures``) computed from the Parquet rows.
 
 A controller *name* is a documented set of scenario changes applied to the base scenario
-(``case1`` by default): :data:`~octoftc.campaign.presets.CONTROLLER_PRESETS` (re-exported here).
-A new kind is one line there.
+(``case1`` by default): :data:`~octoftc.campaign.presets.CONTROLLER_PRESETS` (re-exported here),
+or a registered controller kind with its defaults (:func:`~octoftc.campaign.presets.controller_preset`).
 
     from octoftc.campaign.compare import build_compare_spec, run_compare
     if __name__ == "__main__":
@@ -18,7 +18,7 @@ import math
 from pathlib import Path
 
 from ..errors import ConfigError
-from .presets import CONTROLLER_PRESETS, ControllerPreset  # noqa: F401  (the table's home: presets.py)
+from .presets import CONTROLLER_PRESETS, ControllerPreset, controller_names, controller_preset  # noqa: F401
 
 
 #: Wind presets from mildest to most severe (the wind-severity curve's axis).
@@ -38,7 +38,7 @@ def build_compare_spec(*, controllers="smc,smc-paper,px4,indi", healthy: str = "
 
     if controllers is None or (isinstance(controllers, str) and not controllers.strip()):
         raise ConfigError(f"invalid compare option --controllers = {controllers!r}: give one or more of "
-                          f"{', '.join(CONTROLLER_PRESETS)}", field="--controllers", value=controllers)
+                          f"{', '.join(controller_names())}", field="--controllers", value=controllers)
     if winds is None or (isinstance(winds, str) and not winds.strip()):
         raise ConfigError(f"invalid compare option --wind = {winds!r}: give one or more of "
                           f"{', '.join(WIND_ORDER[1:])}", field="--wind", value=winds)
@@ -491,10 +491,11 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
     if summary.get("wall_time_s") is not None:
         L[-1] += (f" Last invocation: {summary.get('n_flown')} run(s) flown in {summary['wall_time_s']:.1f} s on "
                   f"{summary.get('workers')} worker(s).")
-    L += ["", "Controllers (`octoftc.campaign.compare.CONTROLLER_PRESETS`):", ""]
+    L += ["", "Controllers (`octoftc.campaign.compare.CONTROLLER_PRESETS`, or a controller kind with its defaults):",
+          ""]
     L += [_md_table(["name", "controller kind", "allocator", "what"],
-                    [[c, _kind(df, c, "controller_kind"), _kind(df, c, "allocation"),
-                      CONTROLLER_PRESETS[c].description if c in CONTROLLER_PRESETS else ""] for c in ctrls]), ""]
+                    [[c, _kind(df, c, "controller_kind"), _kind(df, c, "allocation"), _description(c)]
+                     for c in ctrls]), ""]
     ref = reference_smc(df)
     L += ["## Where a baseline beats the SMC", ""]
     wins = baseline_wins(df)
@@ -611,6 +612,15 @@ def write_report(out: str | Path, df=None, command: str | None = None) -> Path:
 
     _atomic_write_bytes(path, ("\n".join(L) + "\n").encode())
     return path
+
+
+def _description(name: str) -> str:
+    """The report's "what" of controller ``name`` ("" for a name known here no more)."""
+    try:
+        preset = controller_preset(name)
+    except ImportError:  # a registered kind whose module cannot be imported here
+        preset = None
+    return "" if preset is None else preset.description
 
 
 def _kind(df, c, col) -> str:

@@ -10,6 +10,10 @@
 Both yield ``(chunk_number, rows)`` as chunks finish; the caller stores them and the final
 results are sorted by run index, so the outcome does not depend on the executor, on the
 number of workers or on the order in which chunks finish.
+
+A stage kind registered at run time in this process (:func:`octoftc.sim.registry.added_kinds`)
+is registered in every worker before it warms up; its module must be importable there (a
+local worker is spawned with this process's ``sys.path``).
 """
 
 from __future__ import annotations
@@ -104,12 +108,28 @@ def exit_with_parent(parent_pid: int, poll_s: float = 0.5) -> str:
     return "+".join(how)
 
 
-def _init_worker(barrier=None, parent_pid: int | None = None) -> None:
+def _init_worker(barrier=None, parent_pid: int | None = None, kinds: dict | None = None) -> None:
     global _BARRIER
     _BARRIER = barrier
     if parent_pid is not None:
         exit_with_parent(parent_pid)
+    if kinds:
+        _add_kinds(kinds)
     warm_up()
+
+
+def _added_kinds() -> dict:
+    """The stage kinds registered at run time in this process (:func:`octoftc.sim.registry.added_kinds`),
+    handed to every worker: a spawned process starts from the shipped tables."""
+    from ..sim.registry import added_kinds
+
+    return added_kinds()
+
+
+def _add_kinds(kinds: dict) -> None:
+    from ..sim.registry import add_kinds
+
+    add_kinds(kinds)
 
 
 def _ready() -> int:
@@ -151,7 +171,7 @@ class LocalExecutor:
         ctx = mp.get_context("spawn")
         barrier = ctx.Barrier(self.workers)
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
-                                         initargs=(barrier, os.getpid()))
+                                         initargs=(barrier, os.getpid(), _added_kinds()))
         try:
             # start every worker now (each loads the compiled loop once), so that the
             # campaign starts on all cores at once and start-up failures show here
@@ -240,6 +260,9 @@ class DaskExecutor:
                                   field="--scheduler", value=self.address) from None
             n = len(self.client.scheduler_info().get("workers", {}))
             self.workers = max(1, n)
+        kinds = _added_kinds()
+        if kinds:  # the workers import the kinds' modules by path: they must be importable there
+            self.client.run(_add_kinds, kinds)
         self.client.run(warm_up)
         return self
 

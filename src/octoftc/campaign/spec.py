@@ -549,18 +549,19 @@ def _names(option: str, value) -> list[str]:
 
 def _controllers(value, stored: dict | None) -> tuple[list[str], dict[str, dict]]:
     """Controller names and their scenario changes: from the stored spec (resume) if it
-    names them, else from the preset table."""
-    from .presets import CONTROLLER_PRESETS
+    names them, else from the preset table or the controller kinds (:func:`.presets.controller_preset`)."""
+    from .presets import controller_names, controller_preset
 
     names = _names("--controllers", value)
     changes = {}
     for n in names:
+        preset = None if stored and n in stored else controller_preset(n)
         if stored and n in stored:
             changes[n] = stored[n]
-        elif n in CONTROLLER_PRESETS:
-            changes[n] = dict(CONTROLLER_PRESETS[n].changes)
+        elif preset is not None:
+            changes[n] = dict(preset.changes)
         else:
-            raise _bad("--controllers", n, f"unknown controller; known: {', '.join(CONTROLLER_PRESETS)}")
+            raise _bad("--controllers", n, f"unknown controller; known: {', '.join(controller_names())}")
     return names, changes
 
 

@@ -1,5 +1,6 @@
 """``octoftc compare``: the controllers of :data:`octoftc.campaign.compare.CONTROLLER_PRESETS`
-flown on the same fault sets, winds, onsets and seeds, with a report (issue 10)."""
+(and any controller kind, with its defaults) flown on the same fault sets, winds, onsets and
+seeds, with a report (issue 10)."""
 
 from __future__ import annotations
 
@@ -26,8 +27,8 @@ def _raise_interrupt(signum, frame):
 @app.command()
 def compare(
     controllers: Optional[str] = typer.Option(
-        None, "--controllers", help="controller names, comma separated (see docs/baselines.md) "
-        "[default: smc,smc-paper,px4,indi]"),
+        None, "--controllers", help="controller names, comma separated (see docs/baselines.md): "
+        "the presets or any controller kind [default: smc,smc-paper,px4,indi]"),
     cases: bool = typer.Option(False, "--cases", help="the five Table 4 cases (the default; = --healthy cases)"),
     healthy: Optional[str] = typer.Option(None, "--healthy", help="fault sets as `octoftc sweep --healthy`: all "
                                           "(the 255 sets) | size:K | cases | caseN | MASK [default: cases]"),

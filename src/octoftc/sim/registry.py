@@ -53,6 +53,31 @@ STAGES = {"controller": CONTROLLERS, "fdi": FDI_KINDS, "allocation": ALLOCATORS,
 
 _BY_PARAMS: dict[type, object] = {}  # Params class -> module (filled as kinds are loaded)
 
+#: The tables as shipped: what :func:`added_kinds` tells a kind added at run time apart from.
+_SHIPPED = {stage: dict(table) for stage, table in STAGES.items()}
+
+
+def added_kinds() -> dict[str, dict[str, str]]:
+    """The kinds added to the tables at run time (a plug-in's, a test's throwaway kind; or a shipped
+    name pointed at another module): ``{stage: {kind: module path}}``, stages without any left out.
+    A sweep's worker processes start from the shipped tables; the executors hand them these
+    (:func:`add_kinds`), so that a kind registered in the parent flies in the workers too."""
+    out = {}
+    for stage, table in STAGES.items():
+        extra = {k: v for k, v in table.items() if _SHIPPED[stage].get(k) != v}
+        if extra:
+            out[stage] = extra
+    return out
+
+
+def add_kinds(kinds: dict[str, dict[str, str]]) -> None:
+    """Register ``{stage: {kind: module path}}`` (as :func:`added_kinds` returns) in the tables."""
+    for stage, table in kinds.items():
+        if stage not in STAGES:
+            raise ConfigError(f"unknown stage {stage!r}; known stages: {', '.join(STAGES)}", field="stage",
+                              value=stage)
+        STAGES[stage].update(table)
+
 
 def kind_module(stage: str, kind: str):
     """The module of ``kind`` for ``stage`` ('controller', 'fdi' or 'allocation')."""
