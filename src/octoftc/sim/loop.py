@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.typed import List
 
-from .._numba import borrowed, kernel
+from .._numba import borrowed, inline_kernel, kernel
 from ..allocation.modes import decide_mode
 from ..environment.dryden import DrydenDiscrete, dryden_step
 from ..plant.dynamics import PlantParams, RK4Work, dcm_body_from_earth, motor_lag_step, rk4_step, rotor_forces
@@ -208,6 +208,293 @@ def actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant):
             w_plant[i] = w_true[i]
 
 
+# -- the stages of one step (advance_one calls them in the order of the module's diagram) ---------
+# Each takes the loop's records (borrowed by advance_one) and is inlined into it: the step then
+# compiles to the same code as one body, with every reference count folded away (a called stage
+# would receive the records' arrays from its caller and test each count at run time).
+
+@inline_kernel
+def air_stage(lp, S):
+    """Air: the Dryden gusts (turbulence frame = earth axes), rotated into body axes."""
+    if lp.wind_on:
+        x = S.x
+        Rt = S.Rt
+        y6 = S.y6
+        wind_b = S.wind_b
+        dcm_body_from_earth(x[0], x[1], x[2], Rt)
+        dryden_step(S.xw, lp.D, S.rng_wind, S.wbuf, y6)
+        for i in range(3):
+            wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
+            wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
+
+
+@inline_kernel
+def sensors_stage(lp, S, k):
+    """Sensors (D4): the flight controller sees x + noise, or with an [imu] or a real [estimator]
+    (issue 22) the IMU, the fixes and the estimate; ESC rpm and current telemetry (optional)."""
+    rp = lp.real
+    rs = S.real
+    meas = S.meas
+    x = S.x
+    tp = lp.telem
+    n = S.u.shape[0]
+    if rp.on:
+        sensors_real(rp, rs, k, lp.dt, x, S.u_app, S.w_plant, S.wind_b, lp.P, lp.noise_sigma, S.rng_noise, meas)
+    else:
+        xm = meas.x
+        sig = lp.noise_sigma
+        rng_noise = S.rng_noise
+        for j in range(12):
+            xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
+    if tp.enabled:
+        buf = S.telem_buf
+        rotor_rpm = meas.rotor_rpm
+        speed_act = S.speed_act
+        rng_telem = S.rng_telem
+        d = buf.shape[0]
+        if k % tp.every == 0:
+            slot = (k // tp.every) % d
+            for i in range(n):
+                noise = tp.sigma_rpm * rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0
+                buf[slot, i] = speed_act[i] + noise
+            old = (k // tp.every - tp.delay) % d
+            if k // tp.every >= tp.delay:
+                for i in range(n):
+                    rotor_rpm[i] = buf[old, i]
+    if rp.current_on:  # ESC current telemetry (issue 22), on the rpm telemetry's schedule
+        current_telemetry(rp, rs, k, tp.every, tp.delay, S.speed_act, S.w_plant, meas.current)
+
+
+@inline_kernel
+def reconfiguration_stage(lp, S):
+    """Reconfiguration: on a new report, the reported set's designs and mode (D8, D9). Returns
+    False to pause the loop: the reported set's designs are not installed yet (``S.pending``
+    holds its index; the engine installs them and the step resumes here)."""
+    report = S.report
+    rep_version = report.version
+    mode_version = S.mode_version
+    if rep_version[0] != mode_version[0]:
+        rc = lp.rc
+        P = lp.P
+        rep_w = report.w
+        hint = -1
+        if rc.enabled:
+            s_rep = set_index_kernel(rep_w)
+            if rc.known[s_rep] == 0:
+                S.pending[0] = s_rep
+                return False
+            S.pending[0] = -1
+            report.design[0] = s_rep
+            hint = rc.mode[s_rep]
+        report.mode[0] = decide_mode(P.B, rep_w, P.Ixx, P.Iyy, lp.pair_axis, hint, report.axis)
+        mode_version[0] = rep_version[0]
+    return True
+
+
+@inline_kernel
+def external_commands(lp, S, u_ext):
+    """Rotor commands from outside (a Gymnasium agent), clipped to [0, u_max]; the clips counted.
+    Returns the number clipped."""
+    u = S.u
+    clip = S.clip
+    nclip = 0
+    for i in range(u.shape[0]):
+        s = u_ext[i]
+        if not (s >= 0.0):  # negative or NaN
+            s = 0.0
+            clip[i] += 1
+            nclip += 1
+        elif s > lp.u_max:
+            s = lp.u_max
+            clip[i] += 1
+            nclip += 1
+        u[i] = s
+    return nclip
+
+
+@inline_kernel
+def actuator_stage(lp, S):
+    """Actuators: the commands sent (Measured.u_last), the motor lag (D5), then the true faults at t."""
+    P = lp.P
+    F = lp.F
+    rp = lp.real
+    u = S.u
+    u_last = S.meas.u_last
+    for i in range(u.shape[0]):
+        u_last[i] = u[i]
+    if rp.motor.open_loop:  # an open-loop (duty) ESC: towards the speed its voltage gives under the true load
+        duty_target_sq(rp.motor, u, S.w_true, F.kind, S.real.u_esc)
+        motor_lag_step(S.speed_rpm, S.real.u_esc, P.motor_tau, lp.dt, S.u_app)
+    else:
+        motor_lag_step(S.speed_rpm, u, P.motor_tau, lp.dt, S.u_app)
+    actuators(F, S.w_true, S.speed_rpm, S.u_app, S.speed_act, S.w_plant)
+
+
+@inline_kernel
+def metrics_stage(lp, S, t, nclip):
+    """Books, the metrics: accumulators of the error, tilt, modes, saturation, wind, rotor speeds,
+    and the FDI scored against the truth (detection, isolation, false alarms, estimate error)."""
+    x = S.x
+    ref = S.ref
+    acc = S.acc
+    y6 = S.y6
+    diag = S.cout.diag
+    att_d = S.cout.att_d
+    speed_act = S.speed_act
+    w_true = S.w_true
+    rep_w = S.report.w
+    onset = lp.F.onset_s
+    mode = S.report.mode[0]
+    n = S.u.shape[0]
+    ex = x[9] - ref[0]
+    ey = x[10] - ref[1]
+    ez = x[11] - ref[2]
+    epos = math.sqrt(ex * ex + ey * ey + ez * ez)
+    ct = math.cos(x[0]) * math.cos(x[1])
+    tilt = math.acos(min(1.0, max(-1.0, ct)))
+    acc[R.ACC_STEPS] += 1.0
+    acc[R.ACC_MODE_STEPS + mode] += 1.0
+    acc[R.ACC_MODE_LAST] = mode
+    if nclip > 0:
+        acc[R.ACC_SAT_STEPS] += 1.0
+    if lp.wind_on:
+        ws = math.sqrt(y6[0] * y6[0] + y6[1] * y6[1] + y6[2] * y6[2])
+        gs = math.sqrt(y6[3] * y6[3] + y6[4] * y6[4] + y6[5] * y6[5])
+        acc[R.ACC_WIND_MAX] = max(acc[R.ACC_WIND_MAX], ws)
+        acc[R.ACC_GUST_MAX] = max(acc[R.ACC_GUST_MAX], gs)
+    if t >= lp.t_after:
+        acc[R.ACC_N_AFTER] += 1.0
+        acc[R.ACC_POS_SQ] += epos * epos
+        acc[R.ACC_POS_MAX] = max(acc[R.ACC_POS_MAX], epos)
+        acc[R.ACC_Z_SQ] += ez * ez
+        for i in range(2):
+            acc[R.ACC_S_IN_MAX] = max(acc[R.ACC_S_IN_MAX], abs(diag[i]))
+        for i in range(3):
+            acc[R.ACC_S_OUT_MAX] = max(acc[R.ACC_S_OUT_MAX], abs(diag[2 + i]))
+        acc[R.ACC_R_SUM] += x[8]
+        acc[R.ACC_R_ABS_MAX] = max(acc[R.ACC_R_ABS_MAX], abs(x[8]))
+        acc[R.ACC_PHID_SUM] += abs(att_d[0])
+        acc[R.ACC_THETAD_SUM] += abs(att_d[1])
+        acc[R.ACC_TILT_SQ] += tilt * tilt
+        acc[R.ACC_TILT_MAX] = max(acc[R.ACC_TILT_MAX], tilt)
+    if t >= lp.t_half:
+        acc[R.ACC_N_HALF] += 1.0
+    for i in range(n):
+        om = speed_act[i]
+        if t >= lp.t_half:
+            acc[R.ACC_ROTOR + i] += om
+        acc[R.ACC_ROTOR + n + i] = max(acc[R.ACC_ROTOR + n + i], om)
+    fb = R.ACC_FIXED
+    for i in range(n):
+        faulty = w_true[i] < 1.0
+        flag = rep_w[i] < 1.0
+        if faulty:
+            acc[fb + R.ACC_B_FAULTED * n + i] = 1.0
+        if flag and not faulty and acc[fb + R.ACC_B_FLAG * n + i] == 0.0:
+            acc[R.ACC_FDI_FALSE] += 1.0
+        acc[fb + R.ACC_B_FLAG * n + i] = 1.0 if flag else 0.0
+        if faulty and flag and acc[fb + R.ACC_B_DELAY * n + i] < 0.0:
+            acc[fb + R.ACC_B_DELAY * n + i] = t - onset[i]
+            for j in range(n):
+                if j != i and rep_w[j] < 1.0 and w_true[j] >= 1.0:
+                    acc[fb + R.ACC_B_WRONG * n + i] = 1.0
+        dly = acc[fb + R.ACC_B_DELAY * n + i]
+        if dly >= 0.0 and t >= onset[i] + dly + R.FDI_SETTLE_S:
+            e = rep_w[i] - w_true[i]  # the decision the allocator uses
+            acc[fb + R.ACC_B_ERR_SQ * n + i] += e * e
+            acc[fb + R.ACC_B_ERR_N * n + i] += 1.0
+
+
+@inline_kernel
+def log_stage(lp, S, k, t):
+    """Books, the log: one row every ``log_every`` steps (records.LOG_*) while rows are left."""
+    log = S.log
+    i_log = S.i_log
+    if lp.log_every > 0 and k % lp.log_every == 0 and i_log[0] < log.shape[0]:
+        x = S.x
+        xm = S.meas.x
+        ref = S.ref
+        cout = S.cout
+        att_d = cout.att_d
+        diag = cout.diag
+        wrench = cout.wrench
+        f5 = S.f5
+        wind_b = S.wind_b
+        report = S.report
+        rep_w = report.w
+        rep_w_hat = report.w_hat
+        speed_act = S.speed_act
+        w_true = S.w_true
+        n = S.u.shape[0]
+        row = log[i_log[0]]
+        row[R.LOG_T] = t
+        for j in range(12):
+            row[R.LOG_X + j] = x[j]
+            row[R.LOG_XM + j] = xm[j]
+        for j in range(3):
+            row[R.LOG_PD + j] = ref[j]
+            row[R.LOG_VD + j] = ref[3 + j]
+            row[R.LOG_ATT_D + j] = att_d[j]
+        for j in range(5):
+            row[R.LOG_DIAG + j] = diag[j]
+        rotor_forces(S.u, rep_w, lp.P, f5)  # B W u with the reported W
+        for j in range(4):
+            row[R.LOG_DEMAND + j] = wrench[j]
+            row[R.LOG_UNALLOC + j] = wrench[j] - f5[j]
+        for j in range(6):
+            row[R.LOG_WIND + j] = wind_b[j]
+        row[R.LOG_MODE] = report.mode[0]
+        row[R.LOG_VERSION] = report.version[0]
+        base = R.LOG_FIXED
+        for i in range(n):
+            row[base + R.LOG_SPEED * n + i] = speed_act[i]
+            row[base + R.LOG_W_TRUE * n + i] = w_true[i]
+            row[base + R.LOG_FDI_W * n + i] = rep_w[i]
+            row[base + R.LOG_FDI_W_HAT * n + i] = rep_w_hat[i]
+        i_log[0] += 1
+
+
+@inline_kernel
+def envelope_stage(lp, S, t1):
+    """Envelope: divergence checks on the new state xn at t1 (non-finite, tilt, position error
+    against this step's reference); the new state accepted, and the run's end. Returns False
+    when the run has ended (S.status holds why)."""
+    xn = S.xn
+    x = S.x
+    ref = S.ref
+    status = S.status
+    for j in range(12):
+        if not math.isfinite(xn[j]):
+            status[0] = NON_FINITE
+            S.fail_t[0] = t1
+            S.fail_idx[0] = j
+            S.fail_val[0] = xn[j]
+            return False
+    ct = math.cos(xn[0]) * math.cos(xn[1])
+    if ct < lp.cos_tilt_max:
+        status[0] = TILT
+        S.fail_t[0] = t1
+        S.fail_val[0] = math.acos(min(1.0, max(-1.0, ct)))
+        return False
+    # against the reference of this step (the next step's differs by v_d dt, < 1 mm)
+    ex = xn[9] - ref[0]
+    ey = xn[10] - ref[1]
+    ez = xn[11] - ref[2]
+    epos = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if epos > lp.pos_err_max_m:
+        status[0] = POSITION
+        S.fail_t[0] = t1
+        S.fail_val[0] = epos
+        return False
+    for j in range(12):
+        x[j] = xn[j]
+    if S.k[0] >= lp.n_total:
+        status[0] = DONE
+        S.fail_t[0] = t1
+        return False
+    return True
+
+
 @kernel
 def advance_one(h, m, n_steps, u_ext, external):
     """Fly up to ``n_steps`` steps of dt of context ``m`` of ``h`` (a one-item typed List
@@ -216,302 +503,60 @@ def advance_one(h, m, n_steps, u_ext, external):
 
     u_ext : (n,) rotor commands [rpm^2], used with ``external``
 
-    The step body is written inline in the loop: a call per step would pass the whole
-    context by value and reference-count each of its arrays every step (about 2 us). This
-    function itself is a call (its arguments are the lists and an index: nothing to copy), the
-    one :class:`~octoftc.sim.engine.Simulator` makes; :func:`advance` and the environments'
+    One step is the module's diagram, one named stage call each. The stages are inlined into
+    this function (a call per stage would pass the records and count their arrays' references
+    each step); the kinds' stages are chosen by the type of their Params (:mod:`.registry`).
+    This function itself is a call (its arguments are the lists and an index: nothing to copy),
+    the one :class:`~octoftc.sim.engine.Simulator` makes; :func:`advance` and the environments'
     step call it for each of their contexts.
     """
     # The records are borrowed (octoftc._numba.borrowed: their arrays without reference counts;
-    # the caller's Contexts own them for the whole call, see record_list), and every record and
-    # array is bound once, before the loop: each array a stage binds or passes is otherwise an
-    # atomic reference-count pair per step (a quarter of the step's time before,
-    # docs/benchmarks/loop_stages.md).
-    # borrowed again here, although the lists hold borrowed copies: the intrinsic writes a
-    # constant NULL meminfo, so LLVM folds every reference count on these records away (loaded
-    # from a list, a NULL is known only at run time: a test per count, and 15 % slower steps).
+    # the caller's Contexts own them for the whole call, see record_list). Borrowed again here,
+    # although the lists hold borrowed copies: the intrinsic writes a constant NULL meminfo, so
+    # LLVM folds every reference count on these records away (loaded from a list, a NULL is known
+    # only at run time: a test per count, and 15 % slower steps).
     cl = h[0]
     lp = borrowed(cl.lp[m])
     S = borrowed(cl.ls[m])
-    P = lp.P
-    F = lp.F
-    T = lp.T
-    D = lp.D
-    tp = lp.telem
-    rp = lp.real
-    rs = S.real
     cp = borrowed(cl.cp[m])
     cs = borrowed(cl.cs[m])
     fp = borrowed(cl.fp[m])
     fs = borrowed(cl.fs[m])
     ap = borrowed(cl.ap[m])
     as_ = borrowed(cl.as_[m])
-    status = S.status
-    if status[0] != RUNNING:
+    if S.status[0] != RUNNING:
         return 0
     dt = lp.dt
-    n = S.u.shape[0]
-    x = S.x
-    xn = S.xn
-    work = S.work
-    report = S.report
     meas = S.meas
-    xm = meas.x
-    u_last = meas.u_last
-    rotor_rpm = meas.rotor_rpm
-    rep_w = report.w
-    rep_w_hat = report.w_hat
-    rep_version = report.version
-    rep_mode = report.mode
-    rep_design = report.design
-    rc = lp.rc
-    pending = S.pending
-    rep_axis = report.axis
-    y6 = S.y6
-    wind_b = S.wind_b
-    Rt = S.Rt
-    xw = S.xw
-    wbuf = S.wbuf
-    rng_wind = S.rng_wind
-    rng_noise = S.rng_noise
-    rng_telem = S.rng_telem
-    ref = S.ref
-    u = S.u
-    u_app = S.u_app
-    speed_rpm = S.speed_rpm
-    speed_act = S.speed_act
-    w_true = S.w_true
-    w_plant = S.w_plant
-    telem_buf = S.telem_buf
-    f5 = S.f5
-    clip = S.clip
-    mode_version = S.mode_version
-    k_arr = S.k
-    fail_t = S.fail_t
-    fail_idx = S.fail_idx
-    fail_val = S.fail_val
-    i_log = S.i_log
+    report = S.report
     cout = S.cout
-    wrench = cout.wrench
-    acc = S.acc
-    log = S.log
-    sig = lp.noise_sigma
-    onset = F.onset_s
-    B = P.B
-    diag = cout.diag
-    att_d = cout.att_d
     flown = 0
-    resume = pending[0] >= 0  # the first step resumes after its fdi stage (its designs now installed)
+    resume = S.pending[0] >= 0  # the first step resumes after its fdi stage (its designs now installed)
     for _ in range(n_steps):
-        k = k_arr[0]
+        k = S.k[0]
         t = k * dt
         flown += 1
         if resume:
             resume = False
         else:
-            # --- faults: the true effectiveness at t
-            true_effectiveness(t, F, w_true)
-
-            # --- air: Dryden gusts (turbulence frame = earth axes) rotated into body axes
-            if lp.wind_on:
-                dcm_body_from_earth(x[0], x[1], x[2], Rt)
-                dryden_step(xw, D, rng_wind, wbuf, y6)
-                for i in range(3):
-                    wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
-                    wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
-
-            # --- sensors (D4): the flight controller sees x + noise; ESC telemetry (optional).
-            # With an [imu] or a real [estimator] (issue 22): the IMU, the fixes and the estimate instead.
-            if rp.on:
-                sensors_real(rp, rs, k, dt, x, u_app, w_plant, wind_b, P, sig, rng_noise, meas)
-            else:
-                for j in range(12):
-                    xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
-            if tp.enabled:
-                buf = telem_buf
-                d = buf.shape[0]
-                if k % tp.every == 0:
-                    slot = (k // tp.every) % d
-                    for i in range(n):
-                        noise = tp.sigma_rpm * rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0
-                        buf[slot, i] = speed_act[i] + noise
-                    old = (k // tp.every - tp.delay) % d
-                    if k // tp.every >= tp.delay:
-                        for i in range(n):
-                            rotor_rpm[i] = buf[old, i]
-            if rp.current_on:  # ESC current telemetry (issue 22), on the rpm telemetry's schedule
-                current_telemetry(rp, rs, k, tp.every, tp.delay, speed_act, w_plant, meas.current)
-
-            # --- fdi: the report from the measurements and the commands sent
-            fdi_step(fp, fs, t, dt, meas, u_last, report)
-
-        # --- reconfiguration: on a new report, the reported set's designs and mode (D8, D9)
-        if rep_version[0] != mode_version[0]:
-            hint = -1
-            if rc.enabled:
-                s_rep = set_index_kernel(rep_w)
-                if rc.known[s_rep] == 0:  # not installed: pause; the engine installs it, the step resumes here
-                    pending[0] = s_rep
-                    return flown - 1
-                pending[0] = -1
-                rep_design[0] = s_rep
-                hint = rc.mode[s_rep]
-            rep_mode[0] = decide_mode(B, rep_w, P.Ixx, P.Iyy, lp.pair_axis, hint, rep_axis)
-            mode_version[0] = rep_version[0]
-        mode = rep_mode[0]
-
-        # --- guidance
-        reference(t, T, ref)
-
-        # --- controller and allocator (bypassed by external rotor commands)
-        nclip = 0
+            true_effectiveness(t, lp.F, S.w_true)  # faults (true): w_i(t)
+            air_stage(lp, S)
+            sensors_stage(lp, S, k)
+            fdi_step(fp, fs, t, dt, meas, meas.u_last, report)
+        if not reconfiguration_stage(lp, S):
+            return flown - 1  # paused: the engine installs the reported set's designs
+        reference(t, lp.T, S.ref)  # guidance
         if external:
-            for i in range(n):
-                s = u_ext[i]
-                if not (s >= 0.0):  # negative or NaN
-                    s = 0.0
-                    clip[i] += 1
-                    nclip += 1
-                elif s > lp.u_max:
-                    s = lp.u_max
-                    clip[i] += 1
-                    nclip += 1
-                u[i] = s
+            nclip = external_commands(lp, S, u_ext)
         else:
-            controller_step(cp, cs, t, dt, meas, ref, report, cout)
-            nclip = allocator_step(ap, as_, report, cout, lp.u_max, u, clip)
-        for i in range(n):
-            u_last[i] = u[i]
-
-        # --- actuators: motor lag (D5), then the true faults
-        if rp.motor.open_loop:  # an open-loop (duty) ESC: towards the speed its voltage gives under the true load
-            duty_target_sq(rp.motor, u, w_true, F.kind, rs.u_esc)
-            motor_lag_step(speed_rpm, rs.u_esc, P.motor_tau, dt, u_app)
-        else:
-            motor_lag_step(speed_rpm, u, P.motor_tau, dt, u_app)
-        actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant)
-
-        # --- books: metrics and log
-        ex = x[9] - ref[0]
-        ey = x[10] - ref[1]
-        ez = x[11] - ref[2]
-        epos = math.sqrt(ex * ex + ey * ey + ez * ez)
-        ct = math.cos(x[0]) * math.cos(x[1])
-        tilt = math.acos(min(1.0, max(-1.0, ct)))
-        acc[R.ACC_STEPS] += 1.0
-        acc[R.ACC_MODE_STEPS + mode] += 1.0
-        acc[R.ACC_MODE_LAST] = mode
-        if nclip > 0:
-            acc[R.ACC_SAT_STEPS] += 1.0
-        if lp.wind_on:
-            ws = math.sqrt(y6[0] * y6[0] + y6[1] * y6[1] + y6[2] * y6[2])
-            gs = math.sqrt(y6[3] * y6[3] + y6[4] * y6[4] + y6[5] * y6[5])
-            acc[R.ACC_WIND_MAX] = max(acc[R.ACC_WIND_MAX], ws)
-            acc[R.ACC_GUST_MAX] = max(acc[R.ACC_GUST_MAX], gs)
-        if t >= lp.t_after:
-            acc[R.ACC_N_AFTER] += 1.0
-            acc[R.ACC_POS_SQ] += epos * epos
-            acc[R.ACC_POS_MAX] = max(acc[R.ACC_POS_MAX], epos)
-            acc[R.ACC_Z_SQ] += ez * ez
-            for i in range(2):
-                acc[R.ACC_S_IN_MAX] = max(acc[R.ACC_S_IN_MAX], abs(diag[i]))
-            for i in range(3):
-                acc[R.ACC_S_OUT_MAX] = max(acc[R.ACC_S_OUT_MAX], abs(diag[2 + i]))
-            acc[R.ACC_R_SUM] += x[8]
-            acc[R.ACC_R_ABS_MAX] = max(acc[R.ACC_R_ABS_MAX], abs(x[8]))
-            acc[R.ACC_PHID_SUM] += abs(att_d[0])
-            acc[R.ACC_THETAD_SUM] += abs(att_d[1])
-            acc[R.ACC_TILT_SQ] += tilt * tilt
-            acc[R.ACC_TILT_MAX] = max(acc[R.ACC_TILT_MAX], tilt)
-        if t >= lp.t_half:
-            acc[R.ACC_N_HALF] += 1.0
-        for i in range(n):
-            om = speed_act[i]
-            if t >= lp.t_half:
-                acc[R.ACC_ROTOR + i] += om
-            acc[R.ACC_ROTOR + n + i] = max(acc[R.ACC_ROTOR + n + i], om)
-        # FDI scored against the truth: detection, isolation, false alarms, estimate error
-        fb = R.ACC_FIXED
-        for i in range(n):
-            faulty = w_true[i] < 1.0
-            flag = rep_w[i] < 1.0
-            if faulty:
-                acc[fb + R.ACC_B_FAULTED * n + i] = 1.0
-            if flag and not faulty and acc[fb + R.ACC_B_FLAG * n + i] == 0.0:
-                acc[R.ACC_FDI_FALSE] += 1.0
-            acc[fb + R.ACC_B_FLAG * n + i] = 1.0 if flag else 0.0
-            if faulty and flag and acc[fb + R.ACC_B_DELAY * n + i] < 0.0:
-                acc[fb + R.ACC_B_DELAY * n + i] = t - onset[i]
-                for j in range(n):
-                    if j != i and rep_w[j] < 1.0 and w_true[j] >= 1.0:
-                        acc[fb + R.ACC_B_WRONG * n + i] = 1.0
-            dly = acc[fb + R.ACC_B_DELAY * n + i]
-            if dly >= 0.0 and t >= onset[i] + dly + R.FDI_SETTLE_S:
-                e = rep_w[i] - w_true[i]  # the decision the allocator uses
-                acc[fb + R.ACC_B_ERR_SQ * n + i] += e * e
-                acc[fb + R.ACC_B_ERR_N * n + i] += 1.0
-        if lp.log_every > 0 and k % lp.log_every == 0 and i_log[0] < log.shape[0]:
-            row = log[i_log[0]]
-            row[R.LOG_T] = t
-            for j in range(12):
-                row[R.LOG_X + j] = x[j]
-                row[R.LOG_XM + j] = xm[j]
-            for j in range(3):
-                row[R.LOG_PD + j] = ref[j]
-                row[R.LOG_VD + j] = ref[3 + j]
-                row[R.LOG_ATT_D + j] = att_d[j]
-            for j in range(5):
-                row[R.LOG_DIAG + j] = diag[j]
-            rotor_forces(u, rep_w, P, f5)  # B W u with the reported W
-            for j in range(4):
-                row[R.LOG_DEMAND + j] = wrench[j]
-                row[R.LOG_UNALLOC + j] = wrench[j] - f5[j]
-            for j in range(6):
-                row[R.LOG_WIND + j] = wind_b[j]
-            row[R.LOG_MODE] = mode
-            row[R.LOG_VERSION] = rep_version[0]
-            base = R.LOG_FIXED
-            for i in range(n):
-                row[base + R.LOG_SPEED * n + i] = speed_act[i]
-                row[base + R.LOG_W_TRUE * n + i] = w_true[i]
-                row[base + R.LOG_FDI_W * n + i] = rep_w[i]
-                row[base + R.LOG_FDI_W_HAT * n + i] = rep_w_hat[i]
-            i_log[0] += 1
-
-        # --- plant: RK4 with input and air held over the step
-        rk4_step(x, u_app, w_plant, wind_b, P, dt, work, xn)
-
-        # --- envelope: divergence checks on the new state
-        t1 = t + dt
-        k_arr[0] = k + 1
-        for j in range(12):
-            if not math.isfinite(xn[j]):
-                status[0] = NON_FINITE
-                fail_t[0] = t1
-                fail_idx[0] = j
-                fail_val[0] = xn[j]
-                return flown
-        ct = math.cos(xn[0]) * math.cos(xn[1])
-        if ct < lp.cos_tilt_max:
-            status[0] = TILT
-            fail_t[0] = t1
-            fail_val[0] = math.acos(min(1.0, max(-1.0, ct)))
-            return flown
-        # against the reference of this step (the next step's differs by v_d dt, < 1 mm)
-        ex = xn[9] - ref[0]
-        ey = xn[10] - ref[1]
-        ez = xn[11] - ref[2]
-        epos = math.sqrt(ex * ex + ey * ey + ez * ez)
-        if epos > lp.pos_err_max_m:
-            status[0] = POSITION
-            fail_t[0] = t1
-            fail_val[0] = epos
-            return flown
-        for j in range(12):
-            x[j] = xn[j]
-        if k + 1 >= lp.n_total:
-            status[0] = DONE
-            fail_t[0] = t1
+            controller_step(cp, cs, t, dt, meas, S.ref, report, cout)
+            nclip = allocator_step(ap, as_, report, cout, lp.u_max, S.u, S.clip)
+        actuator_stage(lp, S)
+        metrics_stage(lp, S, t, nclip)
+        log_stage(lp, S, k, t)
+        rk4_step(S.x, S.u_app, S.w_plant, S.wind_b, lp.P, dt, S.work, S.xn)  # plant: RK4, input and air held
+        S.k[0] = k + 1
+        if not envelope_stage(lp, S, t + dt):
             return flown
     return flown
 
