@@ -208,95 +208,77 @@ def actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant):
             w_plant[i] = w_true[i]
 
 
-# -- the stages of one step (advance_one calls them in the order of the module's diagram) ---------
-# Each takes the loop's records (borrowed by advance_one) and is inlined into it: the step then
-# compiles to the same code as one body, with every reference count folded away (a called stage
-# would receive the records' arrays from its caller and test each count at run time).
+# -- the stages of one step, in the order of the module's diagram --------------------------------
+# Each stage takes the arrays it reads and writes (its ports), bound once by advance_one, and is
+# inlined into it: the step compiles to the same code as one body. Passing whole records instead
+# doubles the compile of the loop (LLVM's SROA splits every copy of a record that an inlined
+# call's argument makes) and a called stage would count its arrays' references at run time.
 
 @inline_kernel
-def air_stage(lp, S):
-    """Air: the Dryden gusts (turbulence frame = earth axes), rotated into body axes."""
-    if lp.wind_on:
-        x = S.x
-        Rt = S.Rt
-        y6 = S.y6
-        wind_b = S.wind_b
+def air_stage(wind_on, D, x, xw, rng_wind, wbuf, y6, Rt, wind_b):
+    """Air: the Dryden gusts y6 (turbulence frame = earth axes), rotated into body axes (wind_b)."""
+    if wind_on:
         dcm_body_from_earth(x[0], x[1], x[2], Rt)
-        dryden_step(S.xw, lp.D, S.rng_wind, S.wbuf, y6)
+        dryden_step(xw, D, rng_wind, wbuf, y6)
         for i in range(3):
             wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
             wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
 
 
 @inline_kernel
-def sensors_stage(lp, S, k):
-    """Sensors (D4): the flight controller sees x + noise, or with an [imu] or a real [estimator]
-    (issue 22) the IMU, the fixes and the estimate; ESC rpm and current telemetry (optional)."""
-    rp = lp.real
-    rs = S.real
-    meas = S.meas
-    x = S.x
-    tp = lp.telem
-    n = S.u.shape[0]
+def sensors_stage(rp, rs, tp, k, dt, P, x, u_app, w_plant, wind_b, speed_act, sig, rng_noise, rng_telem,
+                  telem_buf, meas):
+    """Sensors (D4): the flight controller sees x + noise in ``meas.x``, or with an [imu] or a real
+    [estimator] (issue 22) the IMU, the fixes and the estimate; ESC rpm telemetry (``tp``) and
+    current telemetry (optional), ``delay`` samples late."""
     if rp.on:
-        sensors_real(rp, rs, k, lp.dt, x, S.u_app, S.w_plant, S.wind_b, lp.P, lp.noise_sigma, S.rng_noise, meas)
+        sensors_real(rp, rs, k, dt, x, u_app, w_plant, wind_b, P, sig, rng_noise, meas)
     else:
         xm = meas.x
-        sig = lp.noise_sigma
-        rng_noise = S.rng_noise
         for j in range(12):
             xm[j] = x[j] + sig[j] * rng_noise.standard_normal() if sig[j] > 0.0 else x[j]
     if tp.enabled:
-        buf = S.telem_buf
         rotor_rpm = meas.rotor_rpm
-        speed_act = S.speed_act
-        rng_telem = S.rng_telem
-        d = buf.shape[0]
+        n = rotor_rpm.shape[0]
+        d = telem_buf.shape[0]
         if k % tp.every == 0:
             slot = (k // tp.every) % d
             for i in range(n):
                 noise = tp.sigma_rpm * rng_telem.standard_normal() if tp.sigma_rpm > 0 else 0.0
-                buf[slot, i] = speed_act[i] + noise
+                telem_buf[slot, i] = speed_act[i] + noise
             old = (k // tp.every - tp.delay) % d
             if k // tp.every >= tp.delay:
                 for i in range(n):
-                    rotor_rpm[i] = buf[old, i]
+                    rotor_rpm[i] = telem_buf[old, i]
     if rp.current_on:  # ESC current telemetry (issue 22), on the rpm telemetry's schedule
-        current_telemetry(rp, rs, k, tp.every, tp.delay, S.speed_act, S.w_plant, meas.current)
+        current_telemetry(rp, rs, k, tp.every, tp.delay, speed_act, w_plant, meas.current)
 
 
 @inline_kernel
-def reconfiguration_stage(lp, S):
+def reconfiguration_stage(rc, P, pair_axis, report, mode_version, pending):
     """Reconfiguration: on a new report, the reported set's designs and mode (D8, D9). Returns
-    False to pause the loop: the reported set's designs are not installed yet (``S.pending``
-    holds its index; the engine installs them and the step resumes here)."""
-    report = S.report
-    rep_version = report.version
-    mode_version = S.mode_version
-    if rep_version[0] != mode_version[0]:
-        rc = lp.rc
-        P = lp.P
+    False to pause the loop: the reported set's designs are not installed yet (``pending`` holds
+    its index; the engine installs them and the step resumes here)."""
+    if report.version[0] != mode_version[0]:
         rep_w = report.w
         hint = -1
         if rc.enabled:
             s_rep = set_index_kernel(rep_w)
             if rc.known[s_rep] == 0:
-                S.pending[0] = s_rep
+                pending[0] = s_rep
                 return False
-            S.pending[0] = -1
+            pending[0] = -1
             report.design[0] = s_rep
             hint = rc.mode[s_rep]
-        report.mode[0] = decide_mode(P.B, rep_w, P.Ixx, P.Iyy, lp.pair_axis, hint, report.axis)
-        mode_version[0] = rep_version[0]
+        report.mode[0] = decide_mode(P.B, rep_w, P.Ixx, P.Iyy, pair_axis, hint, report.axis)
+        mode_version[0] = report.version[0]
     return True
 
 
 @inline_kernel
-def external_commands(lp, S, u_ext):
-    """Rotor commands from outside (a Gymnasium agent), clipped to [0, u_max]; the clips counted.
-    Returns the number clipped."""
-    u = S.u
-    clip = S.clip
+def external_commands(u_ext, u_max, u, clip):
+    """Rotor commands from outside (a Gymnasium agent) into ``u``, clipped to [0, u_max] [rpm^2];
+    each clip counted in ``clip``. Returns the number clipped."""
     nclip = 0
     for i in range(u.shape[0]):
         s = u_ext[i]
@@ -304,8 +286,8 @@ def external_commands(lp, S, u_ext):
             s = 0.0
             clip[i] += 1
             nclip += 1
-        elif s > lp.u_max:
-            s = lp.u_max
+        elif s > u_max:
+            s = u_max
             clip[i] += 1
             nclip += 1
         u[i] = s
@@ -313,39 +295,25 @@ def external_commands(lp, S, u_ext):
 
 
 @inline_kernel
-def actuator_stage(lp, S):
-    """Actuators: the commands sent (Measured.u_last), the motor lag (D5), then the true faults at t."""
-    P = lp.P
-    F = lp.F
-    rp = lp.real
-    u = S.u
-    u_last = S.meas.u_last
+def actuator_stage(motor, F, tau, dt, u, u_last, u_esc, w_true, speed_rpm, u_app, speed_act, w_plant):
+    """Actuators: the commands sent (``u_last``), the motor lag (D5; an open-loop ESC towards the
+    speed its voltage gives under the true load), then the true faults."""
     for i in range(u.shape[0]):
         u_last[i] = u[i]
-    if rp.motor.open_loop:  # an open-loop (duty) ESC: towards the speed its voltage gives under the true load
-        duty_target_sq(rp.motor, u, S.w_true, F.kind, S.real.u_esc)
-        motor_lag_step(S.speed_rpm, S.real.u_esc, P.motor_tau, lp.dt, S.u_app)
+    if motor.open_loop:
+        duty_target_sq(motor, u, w_true, F.kind, u_esc)
+        motor_lag_step(speed_rpm, u_esc, tau, dt, u_app)
     else:
-        motor_lag_step(S.speed_rpm, u, P.motor_tau, lp.dt, S.u_app)
-    actuators(F, S.w_true, S.speed_rpm, S.u_app, S.speed_act, S.w_plant)
+        motor_lag_step(speed_rpm, u, tau, dt, u_app)
+    actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant)
 
 
 @inline_kernel
-def metrics_stage(lp, S, t, nclip):
-    """Books, the metrics: accumulators of the error, tilt, modes, saturation, wind, rotor speeds,
+def metrics_stage(acc, t, x, ref, mode, nclip, wind_on, y6, t_after, t_half, diag, att_d, speed_act, w_true,
+                  rep_w, onset):
+    """Books, the metrics (records.ACC_*): error, tilt, modes, saturation, wind and rotor speeds,
     and the FDI scored against the truth (detection, isolation, false alarms, estimate error)."""
-    x = S.x
-    ref = S.ref
-    acc = S.acc
-    y6 = S.y6
-    diag = S.cout.diag
-    att_d = S.cout.att_d
-    speed_act = S.speed_act
-    w_true = S.w_true
-    rep_w = S.report.w
-    onset = lp.F.onset_s
-    mode = S.report.mode[0]
-    n = S.u.shape[0]
+    n = w_true.shape[0]
     ex = x[9] - ref[0]
     ey = x[10] - ref[1]
     ez = x[11] - ref[2]
@@ -357,12 +325,12 @@ def metrics_stage(lp, S, t, nclip):
     acc[R.ACC_MODE_LAST] = mode
     if nclip > 0:
         acc[R.ACC_SAT_STEPS] += 1.0
-    if lp.wind_on:
+    if wind_on:
         ws = math.sqrt(y6[0] * y6[0] + y6[1] * y6[1] + y6[2] * y6[2])
         gs = math.sqrt(y6[3] * y6[3] + y6[4] * y6[4] + y6[5] * y6[5])
         acc[R.ACC_WIND_MAX] = max(acc[R.ACC_WIND_MAX], ws)
         acc[R.ACC_GUST_MAX] = max(acc[R.ACC_GUST_MAX], gs)
-    if t >= lp.t_after:
+    if t >= t_after:
         acc[R.ACC_N_AFTER] += 1.0
         acc[R.ACC_POS_SQ] += epos * epos
         acc[R.ACC_POS_MAX] = max(acc[R.ACC_POS_MAX], epos)
@@ -377,11 +345,11 @@ def metrics_stage(lp, S, t, nclip):
         acc[R.ACC_THETAD_SUM] += abs(att_d[1])
         acc[R.ACC_TILT_SQ] += tilt * tilt
         acc[R.ACC_TILT_MAX] = max(acc[R.ACC_TILT_MAX], tilt)
-    if t >= lp.t_half:
+    if t >= t_half:
         acc[R.ACC_N_HALF] += 1.0
     for i in range(n):
         om = speed_act[i]
-        if t >= lp.t_half:
+        if t >= t_half:
             acc[R.ACC_ROTOR + i] += om
         acc[R.ACC_ROTOR + n + i] = max(acc[R.ACC_ROTOR + n + i], om)
     fb = R.ACC_FIXED
@@ -406,115 +374,86 @@ def metrics_stage(lp, S, t, nclip):
 
 
 @inline_kernel
-def log_stage(lp, S, k, t):
-    """Books, the log: one row every ``log_every`` steps (records.LOG_*) while rows are left."""
-    log = S.log
-    i_log = S.i_log
-    if lp.log_every > 0 and k % lp.log_every == 0 and i_log[0] < log.shape[0]:
-        x = S.x
-        xm = S.meas.x
-        ref = S.ref
-        cout = S.cout
-        att_d = cout.att_d
-        diag = cout.diag
-        wrench = cout.wrench
-        f5 = S.f5
-        wind_b = S.wind_b
-        report = S.report
-        rep_w = report.w
-        rep_w_hat = report.w_hat
-        speed_act = S.speed_act
-        w_true = S.w_true
-        n = S.u.shape[0]
-        row = log[i_log[0]]
-        row[R.LOG_T] = t
-        for j in range(12):
-            row[R.LOG_X + j] = x[j]
-            row[R.LOG_XM + j] = xm[j]
-        for j in range(3):
-            row[R.LOG_PD + j] = ref[j]
-            row[R.LOG_VD + j] = ref[3 + j]
-            row[R.LOG_ATT_D + j] = att_d[j]
-        for j in range(5):
-            row[R.LOG_DIAG + j] = diag[j]
-        rotor_forces(S.u, rep_w, lp.P, f5)  # B W u with the reported W
-        for j in range(4):
-            row[R.LOG_DEMAND + j] = wrench[j]
-            row[R.LOG_UNALLOC + j] = wrench[j] - f5[j]
-        for j in range(6):
-            row[R.LOG_WIND + j] = wind_b[j]
-        row[R.LOG_MODE] = report.mode[0]
-        row[R.LOG_VERSION] = report.version[0]
-        base = R.LOG_FIXED
-        for i in range(n):
-            row[base + R.LOG_SPEED * n + i] = speed_act[i]
-            row[base + R.LOG_W_TRUE * n + i] = w_true[i]
-            row[base + R.LOG_FDI_W * n + i] = rep_w[i]
-            row[base + R.LOG_FDI_W_HAT * n + i] = rep_w_hat[i]
-        i_log[0] += 1
+def log_stage(log, i_log, t, x, xm, ref, cout, u, rep_w, rep_w_hat, P, f5, wind_b, mode, version, speed_act,
+              w_true):
+    """Books, the log: one row (records.LOG_*) at row ``i_log``; the caller decides when."""
+    n = u.shape[0]
+    att_d = cout.att_d
+    diag = cout.diag
+    wrench = cout.wrench
+    row = log[i_log[0]]
+    row[R.LOG_T] = t
+    for j in range(12):
+        row[R.LOG_X + j] = x[j]
+        row[R.LOG_XM + j] = xm[j]
+    for j in range(3):
+        row[R.LOG_PD + j] = ref[j]
+        row[R.LOG_VD + j] = ref[3 + j]
+        row[R.LOG_ATT_D + j] = att_d[j]
+    for j in range(5):
+        row[R.LOG_DIAG + j] = diag[j]
+    rotor_forces(u, rep_w, P, f5)  # B W u with the reported W
+    for j in range(4):
+        row[R.LOG_DEMAND + j] = wrench[j]
+        row[R.LOG_UNALLOC + j] = wrench[j] - f5[j]
+    for j in range(6):
+        row[R.LOG_WIND + j] = wind_b[j]
+    row[R.LOG_MODE] = mode
+    row[R.LOG_VERSION] = version
+    base = R.LOG_FIXED
+    for i in range(n):
+        row[base + R.LOG_SPEED * n + i] = speed_act[i]
+        row[base + R.LOG_W_TRUE * n + i] = w_true[i]
+        row[base + R.LOG_FDI_W * n + i] = rep_w[i]
+        row[base + R.LOG_FDI_W_HAT * n + i] = rep_w_hat[i]
+    i_log[0] += 1
 
 
 @inline_kernel
-def envelope_stage(lp, S, t1):
-    """Envelope: divergence checks on the new state xn at t1 (non-finite, tilt, position error
-    against this step's reference); the new state accepted, and the run's end. Returns False
-    when the run has ended (S.status holds why)."""
-    xn = S.xn
-    x = S.x
-    ref = S.ref
-    status = S.status
+def envelope_stage(xn, ref, t1, cos_tilt_max, pos_err_max_m, status, fail_t, fail_idx, fail_val):
+    """Envelope: divergence checks on the new state ``xn`` at t1 (non-finite, tilt, position error
+    against this step's reference: the next step's differs by v_d dt, < 1 mm). Returns False,
+    with ``status`` and the fail_* records set, when the flight has left the envelope."""
     for j in range(12):
         if not math.isfinite(xn[j]):
             status[0] = NON_FINITE
-            S.fail_t[0] = t1
-            S.fail_idx[0] = j
-            S.fail_val[0] = xn[j]
+            fail_t[0] = t1
+            fail_idx[0] = j
+            fail_val[0] = xn[j]
             return False
     ct = math.cos(xn[0]) * math.cos(xn[1])
-    if ct < lp.cos_tilt_max:
+    if ct < cos_tilt_max:
         status[0] = TILT
-        S.fail_t[0] = t1
-        S.fail_val[0] = math.acos(min(1.0, max(-1.0, ct)))
+        fail_t[0] = t1
+        fail_val[0] = math.acos(min(1.0, max(-1.0, ct)))
         return False
-    # against the reference of this step (the next step's differs by v_d dt, < 1 mm)
     ex = xn[9] - ref[0]
     ey = xn[10] - ref[1]
     ez = xn[11] - ref[2]
     epos = math.sqrt(ex * ex + ey * ey + ez * ez)
-    if epos > lp.pos_err_max_m:
+    if epos > pos_err_max_m:
         status[0] = POSITION
-        S.fail_t[0] = t1
-        S.fail_val[0] = epos
-        return False
-    for j in range(12):
-        x[j] = xn[j]
-    if S.k[0] >= lp.n_total:
-        status[0] = DONE
-        S.fail_t[0] = t1
+        fail_t[0] = t1
+        fail_val[0] = epos
         return False
     return True
 
 
 @kernel
 def advance_one(h, m, n_steps, u_ext, external):
-    """Fly up to ``n_steps`` steps of dt of context ``m`` of ``h`` (a one-item typed List
-    holding the :class:`ContextLists`, see :func:`lists_handle`); returns the steps flown (0
-    if its run has ended).
+    """Fly up to ``n_steps`` steps of dt of context ``m`` of ``h`` (the one-item typed List of
+    :func:`lists_handle`); returns the steps flown (0 if its run has ended). ``u_ext`` (n,):
+    rotor commands [rpm^2], used with ``external``.
 
-    u_ext : (n,) rotor commands [rpm^2], used with ``external``
-
-    One step is the module's diagram, one named stage call each. The stages are inlined into
-    this function (a call per stage would pass the records and count their arrays' references
-    each step); the kinds' stages are chosen by the type of their Params (:mod:`.registry`).
-    This function itself is a call (its arguments are the lists and an index: nothing to copy),
-    the one :class:`~octoftc.sim.engine.Simulator` makes; :func:`advance` and the environments'
-    step call it for each of their contexts.
-    """
-    # The records are borrowed (octoftc._numba.borrowed: their arrays without reference counts;
-    # the caller's Contexts own them for the whole call, see record_list). Borrowed again here,
-    # although the lists hold borrowed copies: the intrinsic writes a constant NULL meminfo, so
-    # LLVM folds every reference count on these records away (loaded from a list, a NULL is known
-    # only at run time: a test per count, and 15 % slower steps).
+    One step is the module's diagram, a named stage call each (the stages above, inlined); the
+    kinds' stages are chosen by the type of their Params (:mod:`.registry`). This function is the
+    one call :class:`~octoftc.sim.engine.Simulator` makes (its arguments are the lists and an
+    index: nothing to copy); :func:`advance` and the environments' step call it per context."""
+    # The records are borrowed (octoftc._numba.borrowed: no reference counts; the caller's Contexts
+    # own them for the whole call) and bound once, one name a line (bound by one tuple-unpacking
+    # assignment, the compiled loop lost the oracle's report writes; JIT off did not: architecture.md).
+    # Borrowed again here, although the lists hold borrowed copies: the intrinsic writes a constant
+    # NULL meminfo, so LLVM folds every count away (a NULL loaded from a list costs a test each).
     cl = h[0]
     lp = borrowed(cl.lp[m])
     S = borrowed(cl.ls[m])
@@ -524,39 +463,97 @@ def advance_one(h, m, n_steps, u_ext, external):
     fs = borrowed(cl.fs[m])
     ap = borrowed(cl.ap[m])
     as_ = borrowed(cl.as_[m])
-    if S.status[0] != RUNNING:
+    status = S.status
+    if status[0] != RUNNING:
         return 0
+    P = lp.P
+    F = lp.F
+    rp = lp.real
+    rs = S.real
     dt = lp.dt
+    x = S.x
+    xn = S.xn
+    work = S.work
+    ref = S.ref
+    k_arr = S.k
     meas = S.meas
     report = S.report
     cout = S.cout
+    u = S.u
+    u_app = S.u_app
+    speed_rpm = S.speed_rpm
+    speed_act = S.speed_act
+    w_true = S.w_true
+    w_plant = S.w_plant
+    y6 = S.y6
+    wind_b = S.wind_b
+    Rt = S.Rt
+    xw = S.xw
+    wbuf = S.wbuf
+    acc = S.acc
+    log = S.log
+    i_log = S.i_log
+    rng_wind = S.rng_wind
+    rng_noise = S.rng_noise
+    rng_telem = S.rng_telem
+    telem_buf = S.telem_buf
+    clip = S.clip
+    mode_version = S.mode_version
+    pending = S.pending
+    fail_t = S.fail_t
+    fail_idx = S.fail_idx
+    fail_val = S.fail_val
+    rep_w = report.w
+    rep_w_hat = report.w_hat
+    rep_mode = report.mode
+    rep_version = report.version
+    xm = meas.x
+    u_last = meas.u_last
+    u_esc = rs.u_esc
+    sig = lp.noise_sigma
+    onset = F.onset_s
+    diag = cout.diag
+    att_d = cout.att_d
     flown = 0
-    resume = S.pending[0] >= 0  # the first step resumes after its fdi stage (its designs now installed)
+    resume = pending[0] >= 0  # the first step resumes after its fdi stage (its designs now installed)
     for _ in range(n_steps):
-        k = S.k[0]
+        k = k_arr[0]
         t = k * dt
         flown += 1
         if resume:
             resume = False
         else:
-            true_effectiveness(t, lp.F, S.w_true)  # faults (true): w_i(t)
-            air_stage(lp, S)
-            sensors_stage(lp, S, k)
-            fdi_step(fp, fs, t, dt, meas, meas.u_last, report)
-        if not reconfiguration_stage(lp, S):
-            return flown - 1  # paused: the engine installs the reported set's designs
-        reference(t, lp.T, S.ref)  # guidance
+            true_effectiveness(t, F, w_true)  # faults (true): w_i(t)
+            air_stage(lp.wind_on, lp.D, x, xw, rng_wind, wbuf, y6, Rt, wind_b)
+            sensors_stage(rp, rs, lp.telem, k, dt, P, x, u_app, w_plant, wind_b, speed_act, sig, rng_noise,
+                          rng_telem, telem_buf, meas)
+            fdi_step(fp, fs, t, dt, meas, u_last, report)
+        if not reconfiguration_stage(lp.rc, P, lp.pair_axis, report, mode_version, pending):
+            return flown - 1  # paused: the engine installs the reported set's designs, then resumes
+        mode = rep_mode[0]
+        reference(t, lp.T, ref)  # guidance
         if external:
-            nclip = external_commands(lp, S, u_ext)
+            nclip = external_commands(u_ext, lp.u_max, u, clip)
         else:
-            controller_step(cp, cs, t, dt, meas, S.ref, report, cout)
-            nclip = allocator_step(ap, as_, report, cout, lp.u_max, S.u, S.clip)
-        actuator_stage(lp, S)
-        metrics_stage(lp, S, t, nclip)
-        log_stage(lp, S, k, t)
-        rk4_step(S.x, S.u_app, S.w_plant, S.wind_b, lp.P, dt, S.work, S.xn)  # plant: RK4, input and air held
-        S.k[0] = k + 1
-        if not envelope_stage(lp, S, t + dt):
+            controller_step(cp, cs, t, dt, meas, ref, report, cout)
+            nclip = allocator_step(ap, as_, report, cout, lp.u_max, u, clip)
+        actuator_stage(rp.motor, F, P.motor_tau, dt, u, u_last, u_esc, w_true, speed_rpm, u_app, speed_act,
+                       w_plant)
+        metrics_stage(acc, t, x, ref, mode, nclip, lp.wind_on, y6, lp.t_after, lp.t_half, diag, att_d, speed_act,
+                      w_true, rep_w, onset)
+        if lp.log_every > 0 and k % lp.log_every == 0 and i_log[0] < log.shape[0]:
+            log_stage(log, i_log, t, x, xm, ref, cout, u, rep_w, rep_w_hat, P, S.f5, wind_b, mode,
+                      rep_version[0], speed_act, w_true)
+        rk4_step(x, u_app, w_plant, wind_b, P, dt, work, xn)  # plant: RK4, input and air held over the step
+        k_arr[0] = k + 1
+        if not envelope_stage(xn, ref, t + dt, lp.cos_tilt_max, lp.pos_err_max_m, status, fail_t, fail_idx,
+                              fail_val):
+            return flown
+        for j in range(12):
+            x[j] = xn[j]
+        if k + 1 >= lp.n_total:
+            status[0] = DONE
+            fail_t[0] = t + dt
             return flown
     return flown
 
