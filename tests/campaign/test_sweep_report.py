@@ -246,7 +246,7 @@ def _frame_of(spec):
 
 
 REFLY_SPECS = [
-    dict(healthy="case4,10001000", sequence_s=1.0, onsets="0.5", duration_s=2.0, fdis="oracle,kalman",
+    dict(healthy="case4,10001000", sequence_s=1.0, onsets="0.5", duration_s=6.0, fdis="oracle,kalman",
          fdi_delay_s=0.01),
     dict(healthy="case4", start="auto", effectiveness="1,0.7", duration_s=2.5, after_s=0.3, seeds=2, seed=11,
          wind=False, noise=False, rotor_speed_max_rpm=9123.456789),

@@ -45,6 +45,9 @@ _DISC_POINTS = 20
 _CLIP = {"axlim_clip": True} if tuple(int(p) for p in _mpl_version.split(".")[:2]) >= (3, 10) else {}
 #: Largest GIF (Pillow keeps every frame in memory: about 0.3 MB each at 640x480).
 GIF_MAX_FRAMES = 900
+#: Largest MP4: an hour of video at 30 frames/s (about an hour of rendering). A tiny --speed
+#: asked for 10^300 frames (a raw numpy "Maximum allowed size exceeded"), 1e-6 for days.
+MP4_MAX_FRAMES = 108_000
 
 
 class RotorGeometry(NamedTuple):
@@ -546,10 +549,16 @@ def _gif_palette(first, cmap, n_adaptive: int = 72):
 def frame_indices(t: np.ndarray, fps: float, speed: float, t_from: float, t_to: float) -> np.ndarray:
     """Log rows shown by each video frame: frame k shows the last sample at or before
     t_from + k * speed / fps, for t_from + k * speed / fps <= t_to."""
-    n_frames = int(math.floor((t_to - t_from) * fps / speed + 1e-9)) + 1
+    n_frames = int(frame_count(t_from, t_to, fps, speed))
     times = t_from + np.arange(n_frames) * (speed / fps)
     idx = np.searchsorted(t, times + 1e-9, side="right") - 1
     return np.clip(idx, 0, len(t) - 1)
+
+
+def frame_count(t_from: float, t_to: float, fps: float, speed: float) -> float:
+    """How many frames :func:`frame_indices` draws for the window (a float: inf if huge)."""
+    x = (t_to - t_from) * fps / speed
+    return math.floor(x + 1e-9) + 1.0 if math.isfinite(x) else math.inf
 
 
 def _check(option: str, value, ok: bool, why: str):
@@ -625,14 +634,26 @@ def animate_run(run_dir: str | Path, out: str | Path = "flight.mp4", fps: float 
            f"must be a time in [{t0:g}, {t1:g}) s (the logged span of the run)")
     _check("--to", t_to, math.isfinite(b) and a < b <= t1 + 1e-9,
            f"must be a time in ({a:g}, {t1:g}] s (after --from, within the logged span)")
+
+    def too_many(n_frames):
+        if suffix == ".gif":
+            raise ConfigError(f"invalid animate option --out = '{out}': a GIF of {n_frames:.6g} frames is too large "
+                              f"(at most {GIF_MAX_FRAMES}); write an .mp4, or shorten it with --from/--to, --fps or "
+                              "--speed", field="--out", value=str(out))
+        raise ConfigError(f"invalid animate option --speed = {speed!r}: {b - a:g} s at {fps:g} frames/s and "
+                          f"{speed:g} simulated s per video s is {n_frames:.6g} frames, more than the "
+                          f"{MP4_MAX_FRAMES} of an MP4; give a larger --speed, a smaller --fps or a shorter "
+                          "--from/--to", field="--speed", value=speed)
+
+    n_max = GIF_MAX_FRAMES if suffix == ".gif" else MP4_MAX_FRAMES
+    if frame_count(a, b, fps, speed) > n_max:  # before the frames are counted out (--speed 1e-300: 10^300)
+        too_many(frame_count(a, b, fps, speed))
     idx = frame_indices(t, fps, speed, a, b)
     i_end = int(np.searchsorted(t, b + 1e-9, side="right") - 1)
     if idx[-1] != i_end:  # the last sample of the window is always the last frame (the failure frame)
         idx = np.append(idx, i_end)
-    if suffix == ".gif" and len(idx) > GIF_MAX_FRAMES:
-        raise ConfigError(f"invalid animate option --out = '{out}': a GIF of {len(idx)} frames is too large (at most "
-                          f"{GIF_MAX_FRAMES}); write an .mp4, or shorten it with --from/--to, --fps or --speed",
-                          field="--out", value=str(out))
+    if len(idx) > n_max:
+        too_many(len(idx))
     i0 = int(np.searchsorted(t, a - 1e-9))
     i1 = int(idx[-1])
     sel = slice(i0, i1 + 1)

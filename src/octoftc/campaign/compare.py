@@ -401,7 +401,14 @@ def fig_onset(df, path: Path) -> Path:
     axes[0].set_ylabel("runs survived [%]")
     axes[0].set_ylim(0, 105)
     axes[0].legend(fontsize=7, ncol=min(4, n), loc="lower center", bbox_to_anchor=(0.5, 1.1))
-    axes[1].set_yscale("log")
+    import numpy as np
+
+    rms = o["rms_median_m"].to_numpy(dtype=float)
+    if (np.isfinite(rms) & (rms > 0)).any():  # a log axis with no positive value raised in tight_layout
+        axes[1].set_yscale("log")
+    else:
+        axes[1].text(0.5, 0.5, "no completed run with a measured RMS", ha="center", va="center",
+                     transform=axes[1].transAxes)
     axes[1].set_ylabel("median position RMS [m]")
     axes[1].set_xticks(range(len(sets)), sets, rotation=45 if len(sets) > 6 else 0)
     axes[0].set_title(f"Faults from the start against in flight ({reference_wind(df)} wind)")

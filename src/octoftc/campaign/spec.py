@@ -454,12 +454,12 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
         raise _bad("--after", after_s, f"the start of the metrics window must be in [0, duration = {dur:g} s)")
     if not math.isfinite(fdi_delay_s) or fdi_delay_s < 0:
         raise _bad("--fdi-delay", fdi_delay_s, "the FDI delay must be >= 0 s")
-    from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM
+    from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM, ROTOR_SPEED_MIN_RPM
 
     if rotor_speed_max_rpm is not None and (not math.isfinite(rotor_speed_max_rpm) or not
-                                            0 < rotor_speed_max_rpm <= ROTOR_SPEED_LIMIT_RPM):
-        raise _bad("--rotor-speed-max", rotor_speed_max_rpm, f"the rotor speed limit must be a positive rpm, at "
-                   f"most {ROTOR_SPEED_LIMIT_RPM:g}")
+                                            ROTOR_SPEED_MIN_RPM <= rotor_speed_max_rpm <= ROTOR_SPEED_LIMIT_RPM):
+        raise _bad("--rotor-speed-max", rotor_speed_max_rpm, f"the rotor speed limit must be in "
+                   f"[{ROTOR_SPEED_MIN_RPM:g}, {ROTOR_SPEED_LIMIT_RPM:g}] rpm")
     if start is None:
         start = base.initial.state
     if start not in ("level", "relaxed-hover", "auto"):
@@ -493,6 +493,16 @@ def build_spec(*, scenario: str = "case1", healthy: str = "all", effectiveness="
         if len(base_w) != n:
             vname = getattr(base.vehicle, "name", base.vehicle)
             raise _bad("--healthy", label, f"has {len(base_w)} rotors but the vehicle '{vname}' has {n}")
+    if spec.sequence_s is not None:  # every sequential failure starts before the end, as `run` requires (item 15)
+        for label, base_w in spec.sets:
+            for level in spec.effectiveness:
+                n_ev = sum(level * b < 1.0 for b in base_w)  # the events of scenario_for
+                t_last = float(max(spec.onsets) + (n_ev - 1) * spec.sequence_s)
+                if n_ev and t_last >= dur:
+                    raise _bad("--sequence", sequence_s, f"the last of the {n_ev} sequential failures of set {label} "
+                               f"(level {level:g}) starts at {t_last:g} s, at or after the end of the run (duration "
+                               f"{dur:g} s), where it would never fail (and the run's scenario.toml is refused); "
+                               "give a smaller --sequence, an earlier --onset or a longer --duration")
     try:
         from ..sim.budget import check_log_budget
 

@@ -123,14 +123,23 @@ def trim(
     try:
         veh = load_vehicle(vehicle)
         if rotor_speed_max is not None:
-            from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM
+            from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM, ROTOR_SPEED_MIN_RPM
 
-            if not (math.isfinite(rotor_speed_max) and 0 < rotor_speed_max <= ROTOR_SPEED_LIMIT_RPM):
-                raise ConfigError(f"invalid trim option --rotor-speed-max = {rotor_speed_max!r}: must be a positive "
-                                  f"number of rpm, at most {ROTOR_SPEED_LIMIT_RPM:g}", field="--rotor-speed-max",
-                                  value=rotor_speed_max)
+            if not (math.isfinite(rotor_speed_max) and ROTOR_SPEED_MIN_RPM <= rotor_speed_max <= ROTOR_SPEED_LIMIT_RPM):
+                raise ConfigError(f"invalid trim option --rotor-speed-max = {rotor_speed_max!r}: must be a number of "
+                                  f"rpm in [{ROTOR_SPEED_MIN_RPM:g}, {ROTOR_SPEED_LIMIT_RPM:g}]",
+                                  field="--rotor-speed-max", value=rotor_speed_max)
             veh = veh.replace(rotor_speed_max_rpm=float(rotor_speed_max))
         levels = _effectiveness_levels(effectiveness)
+        from ..plant.geometry import GEOMETRY_VARIANTS
+
+        if geometry not in GEOMETRY_VARIANTS:  # was "geometry variant 'Ring' is not known", naming no option
+            raise ConfigError(f"invalid trim option --geometry = {geometry!r}: known: {', '.join(GEOMETRY_VARIANTS)}",
+                              field="--geometry", value=geometry)
+        if geometry == "printed" and veh.n_rotors != 8:
+            raise ConfigError(f"invalid trim option --geometry = 'printed': the printed B_Omega of eq. (7) exists only "
+                              f"for 8 rotors, the vehicle '{veh.name}' has {veh.n_rotors}; give --geometry ring",
+                              field="--geometry", value=geometry)
         sets = parse_healthy(healthy, veh.n_rotors, command="trim")
         n_todo = len(sets) * len(levels)
         if n_todo > ANALYSES_MAX:

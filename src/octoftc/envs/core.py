@@ -82,10 +82,10 @@ class Core:
         def bad(field, value, why):
             raise ConfigError(f"{field} = {value!r}: {why}", field=field, value=value)
 
-        def positive(field, v, hi=math.inf):
+        def positive(field, v, hi=math.inf, lo=None):
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
-                    math.isfinite(v) and 0 < v <= hi):
-                bad(field, v, f"must be a finite number in (0, {hi:g}]")
+                    math.isfinite(v) and (0 < v if lo is None else lo <= v) and v <= hi):
+                bad(field, v, f"must be a finite number in {'(0' if lo is None else f'[{lo:g}'}, {hi:g}]")
             return float(v)
 
         def triple(field, v):
@@ -100,9 +100,9 @@ class Core:
         thrust_max_weights = positive("thrust_max_weights", thrust_max_weights, 100.0)
         rate_max_radps, k_rate = triple("rate_max_radps", rate_max_radps), triple("k_rate", k_rate)
         if omega_max_rpm is not None:
-            from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM
+            from ..plant.vehicle import ROTOR_SPEED_LIMIT_RPM, ROTOR_SPEED_MIN_RPM
 
-            omega_max_rpm = positive("omega_max_rpm", omega_max_rpm, ROTOR_SPEED_LIMIT_RPM)
+            omega_max_rpm = positive("omega_max_rpm", omega_max_rpm, ROTOR_SPEED_LIMIT_RPM, ROTOR_SPEED_MIN_RPM)
         if duration_s is not None:
             duration_s = positive("duration_s", duration_s, 1e6)
         if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not isinstance(

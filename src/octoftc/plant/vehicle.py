@@ -33,7 +33,12 @@ StrictInt = Annotated[int, Strict()]
 #: the Gym ``omega_max_rpm``) [rpm]: far above any real rotor, and its square (the loop works in
 #: rpm^2) stays far from overflow (1e154 rpm overflowed ``float ** 2``).
 ROTOR_SPEED_LIMIT_RPM = 1e6
-RotorSpeedLimit = Annotated[float, Strict(), Field(gt=0.0, le=ROTOR_SPEED_LIMIT_RPM, allow_inf_nan=False)]
+#: The smallest rotor speed limit accepted anywhere [rpm]: below it no rotor lifts anything, and
+#: the square of a tiny limit underflows to 0 rpm^2 (1e-300 rpm was a "u_max must be > 0" error
+#: naming no option).
+ROTOR_SPEED_MIN_RPM = 1.0
+RotorSpeedLimit = Annotated[float, Strict(), Field(ge=ROTOR_SPEED_MIN_RPM, le=ROTOR_SPEED_LIMIT_RPM,
+                                                   allow_inf_nan=False)]
 
 #: 1 rpm in rad/s.
 RPM_TO_RADPS = 2.0 * math.pi / 60.0
