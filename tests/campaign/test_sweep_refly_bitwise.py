@@ -27,6 +27,7 @@ pytest.importorskip("plotly")
 from octoftc.campaign import report_html as R  # noqa: E402
 from octoftc.cli import main  # noqa: E402
 from octoftc.sim.records import METRIC_NAMES  # noqa: E402
+from octoftc.campaign.executors import InlineExecutor  # noqa: E402
 
 #: The sweeps: each command line exercises some of the options (all of them together).
 SWEEPS = {
@@ -54,22 +55,6 @@ RUN_KEYS = ("start", "completed", "mode", "healthy_rotors", *METRIC_NAMES)
 KEY = ("set", "effectiveness_level", "onset_s", "seed", "controller", "wind_preset", "fdi")
 
 
-class InlineExecutor:
-    name = "inline"
-    workers = 1
-    warning = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def map_chunks(self, spec_json, chunks):
-        from octoftc.campaign.runner import run_chunk
-
-        for k, ch in enumerate(chunks):
-            yield k, run_chunk(spec_json, ch)
 
 
 def cli(args: list[str]) -> int:

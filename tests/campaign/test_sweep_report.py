@@ -14,27 +14,11 @@ pytest.importorskip("plotly")
 
 from octoftc.campaign import report_html as R  # noqa: E402
 from octoftc.campaign.plots import set_categories  # noqa: E402
+from octoftc.campaign.executors import InlineExecutor  # noqa: E402
 
 HEALTHY = "11111110,10001000,11000000,case2"
 
 
-class InlineExecutor:
-    """Flies the chunks in this process (no worker start-up): the same run_chunk as the pools."""
-
-    name = "inline"
-    workers = 1
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def map_chunks(self, spec_json, chunks):
-        from octoftc.campaign.runner import run_chunk
-
-        for k, ch in enumerate(chunks):
-            yield k, run_chunk(spec_json, ch)
 
 
 def make_small_sweep(out):

@@ -41,6 +41,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from octoftc.cli import main
+from octoftc.campaign.executors import InlineExecutor
 
 pytest.importorskip("plotly")
 
@@ -64,24 +65,6 @@ FIELD = re.compile(r"field '[^']+'|No such option: -{1,2}[\w-]+|Invalid value fo
 OUTCOMES: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
 
 
-class InlineExecutor:
-    """Flies the chunks in this process: the same run_chunk as the pools, without their start-up."""
-
-    name = "inline"
-    workers = 1
-    warning = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def map_chunks(self, spec_json, chunks):
-        from octoftc.campaign.runner import run_chunk
-
-        for k, ch in enumerate(chunks):
-            yield k, run_chunk(spec_json, ch)
 
 
 def _inline_executor():

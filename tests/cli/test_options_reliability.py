@@ -89,7 +89,7 @@ def test_compare_of_two_onsets_without_a_measured_rms_writes_its_report(tmp_path
     folder without report.md."""
     from unittest import mock
 
-    from test_options_hypothesis import InlineExecutor
+    from octoftc.campaign.executors import InlineExecutor
 
     out = tmp_path / "c"
     with mock.patch("octoftc.campaign.executors.make_executor", lambda *a, **k: InlineExecutor()):

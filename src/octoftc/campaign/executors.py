@@ -154,6 +154,25 @@ def capped_workers(workers: int | None, oversubscribe: bool = False) -> tuple[in
     return workers, None
 
 
+class InlineExecutor:
+    """Flies the chunks one after another in this process: the same :func:`run_chunk` as the
+    pools, without their start-up (tests, debugging with breakpoints, a single core)."""
+
+    name = "inline"
+    workers = 1
+    warning = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def map_chunks(self, spec_json: str, chunks: list[list[int]]) -> Iterator[tuple[int, list[dict]]]:
+        for k, ch in enumerate(chunks):
+            yield k, run_chunk(spec_json, ch)
+
+
 class LocalExecutor:
     """Flies chunks on ``workers`` local processes (default: every core; more than the cores
     only with ``oversubscribe``). Workers end when this process dies (:func:`exit_with_parent`)."""
