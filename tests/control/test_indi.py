@@ -1,18 +1,16 @@
 """INDI: the increment law on a known linear plant, gain design, hover and disturbances."""
 
-import math
 
 import numpy as np
 import pytest
 
-from baseline_harness import run
+from baseline_scenarios import hover
 from octoftc.allocation import seqdesat, wls
 from octoftc.control import indi, px4
 from octoftc.plant.geometry import effectiveness_matrix
 from octoftc.plant.vehicle import load_vehicle
 from octoftc.sim.contracts import REF_SIZE, new_controller_output, new_measured, new_report
-
-SIGMA = math.sqrt(3e-7)
+from octoftc.sim.engine import Simulator
 
 
 def test_one_step_achieves_the_commanded_angular_acceleration():
@@ -71,22 +69,47 @@ def test_config_rejects_unknown_keys():
         indi.Config(filter_cutof_hz=10.0)
 
 
+def _fly(sc):
+    """Fly ``sc`` through the real loop: (the SimResult, the Simulator: its context holds the kinds' state)."""
+    sim = Simulator(sc)
+    sim.advance(sim.prepared.lp.n_total)
+    return sim.result(), sim
+
+
+def _position_error(res):
+    return np.linalg.norm(np.column_stack([res.channel(c) - res.channel(d) for c, d in
+                                           (("x_e", "x_d"), ("y_e", "y_d"), ("z_e", "z_d"))]), axis=1)
+
+
 def test_hover_holds_with_sensor_noise():
-    traj, k, s = run("indi", T=2.0, sigma=SIGMA, seed=2)
-    assert k == traj.shape[0]
-    assert np.max(np.linalg.norm(traj[:, 9:12], axis=1)) < 0.01
-    assert np.max(np.abs(traj[:, 0:2])) < 0.01
-    np.testing.assert_allclose(traj[:, 16:20], traj[:, 12:16], rtol=1e-5, atol=1e-6)
+    """storm8 in hover at the origin, D4 noise, still air: position within 1 cm, roll and pitch within
+    0.01 rad, and the allocated wrench B W u is the demand (WLS meets a feasible demand). Measured
+    through the real loop (seed 2): 0.21 mm, 0.64 mrad, unallocated wrench <= 6e-11 N."""
+    res, _ = _fly(hover("indi", 2.0, seed=2))
+    assert res.completed
+    assert np.max(_position_error(res)) < 0.01
+    assert np.max(np.abs(np.column_stack([res.channel("phi"), res.channel("theta")]))) < 0.01
+    demand = np.column_stack([res.channel(c) for c in ("Fz_demand", "L_demand", "M_demand", "N_demand")])
+    unalloc = np.column_stack([res.channel(c) for c in ("Fz_unallocated", "L_unallocated", "M_unallocated",
+                                                        "N_unallocated")])
+    np.testing.assert_allclose(demand - unalloc, demand, rtol=1e-5, atol=1e-6)
 
 
 def test_rejects_a_wind_step_and_a_gust_moment():
-    traj, k, s = run("indi", T=5.0, wind_step=[2.0, 0, 0, 0, 0, 0], t_step=1.0, sigma=SIGMA)
-    e = np.linalg.norm(traj[:, 9:12], axis=1)
-    assert k == traj.shape[0]
+    """A 2 m/s headwind step at t = 1 s ([disturbance], wind off): INDI's incremental thrust vector
+    cancels the drag (the error stays millimetric and returns); then a gust rate step of 8 rad/s
+    about x: the attitude returns. Measured through the real loop: largest error 12.8 mm at 1.4 s,
+    below 0.3 of it from 1.9 s and 0.05 of it from 2.7 s, 0.073 mm at 5 s; roll 4.4 mrad at most,
+    0.002 of it at 3 s. The harness's thresholds hold unchanged."""
+    res, _ = _fly(hover("indi", 5.0, wind_step=[2.0, 0.0, 0.0], onset_s=1.0))
+    e = _position_error(res)
+    assert res.completed
     assert 0.002 < e.max() < 0.1
     assert e[-1] < 0.05 * e.max()
-    traj, k, s = run("indi", T=3.0, wind_step=[0, 0, 0, 8.0, 0, 0], t_step=1.0, sigma=SIGMA)
-    assert np.abs(traj[:, 0]).max() > 1e-3 and abs(traj[-1, 0]) < 0.1 * np.abs(traj[:, 0]).max()
+    res, _ = _fly(hover("indi", 3.0, gust_step=[8.0, 0.0, 0.0], onset_s=1.0))
+    phi = res.channel("phi")
+    assert res.completed
+    assert np.abs(phi).max() > 1e-3 and abs(phi[-1]) < 0.1 * np.abs(phi).max()
 
 
 def test_actuator_state_from_esc_telemetry_when_available():
@@ -105,10 +128,14 @@ def test_actuator_state_from_esc_telemetry_when_available():
 
 def test_reset_kernels_restore_the_initial_state():
     for kind, ctrl, alloc in (("px4", px4, seqdesat), ("indi", indi, wls)):
-        _, _, s = run(kind, T=0.2, wind_step=[1, 0, 0, 1, 0, 0], t_step=0.05)
-        ctrl.reset(s["cp"], s["cs"])
-        alloc.reset(s["ap"], s["ast"])
-        fresh_c = ctrl.init_state(s["cp"])
-        for a, b in zip(s["cs"], fresh_c):
+        sim = Simulator(hover(kind, 0.2, noise=False, wind_step=[1.0, 0.0, 0.0], gust_step=[1.0, 0.0, 0.0],
+                              onset_s=0.05))
+        sim.advance(200)
+        c = sim.context
+        assert c.as_.n_recompute[0] > 0  # the flight changed the state
+        ctrl.reset(c.cp, c.cs)
+        alloc.reset(c.ap, c.as_)
+        fresh_c = ctrl.init_state(c.cp)
+        for a, b in zip(c.cs, fresh_c):
             np.testing.assert_array_equal(a, b)
-        assert s["ast"].n_recompute[0] == 0 and np.all(s["ast"].allocated == 0)
+        assert c.as_.n_recompute[0] == 0 and np.all(c.as_.allocated == 0)

@@ -5,14 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from baseline_harness import run
+from baseline_scenarios import hover
 from octoftc.control import px4
 from octoftc.control.px4.attitude import attitude_rate_setpoint, q_from_euler
 from octoftc.plant.geometry import effectiveness_matrix
 from octoftc.plant.vehicle import load_vehicle
+from octoftc.sim import records as R
 from octoftc.sim.contracts import REF_SIZE, new_controller_output, new_measured, new_report
-
-SIGMA = math.sqrt(3e-7)  # D4
+from octoftc.sim.engine import Simulator
 
 
 def test_config_uses_px4_names_and_rejects_unknown_keys():
@@ -87,49 +87,77 @@ def test_rate_integrator_frozen_while_allocation_short_of_demand():
     assert integral[True] < 0.05 * integral[False]
 
 
+def _fly(sc):
+    """Fly ``sc`` through the real loop: (the SimResult, the Simulator: its context holds the kinds' state)."""
+    sim = Simulator(sc)
+    sim.advance(sim.prepared.lp.n_total)
+    return sim.result(), sim
+
+
+def _position_error(res):
+    return np.linalg.norm(np.column_stack([res.channel(c) - res.channel(d) for c, d in
+                                           (("x_e", "x_d"), ("y_e", "y_d"), ("z_e", "z_d"))]), axis=1)
+
+
 def test_hover_holds_with_sensor_noise():
-    traj, k, s = run("px4", T=2.0, sigma=SIGMA, seed=1)
-    assert k == traj.shape[0]
-    assert np.max(np.linalg.norm(traj[:, 9:12], axis=1)) < 0.01
-    assert np.max(np.abs(traj[:, 0:2])) < 0.01
-    np.testing.assert_allclose(traj[:, 16:20], traj[:, 12:16], atol=1e-9)  # healthy: allocated = demand
+    """storm8 in hover at the origin, D4 noise, still air: position within 1 cm, roll and pitch within
+    0.01 rad, and (healthy, exact report) the allocated wrench B W u is the demand. Measured through
+    the real loop (seed 1): 0.10 mm, 0.13 mrad, unallocated wrench <= 4e-15 N."""
+    res, _ = _fly(hover("px4", 2.0, seed=1))
+    assert res.completed
+    assert np.max(_position_error(res)) < 0.01
+    assert np.max(np.abs(np.column_stack([res.channel("phi"), res.channel("theta")]))) < 0.01
+    unalloc = np.column_stack([res.channel(c) for c in ("Fz_unallocated", "L_unallocated", "M_unallocated",
+                                                        "N_unallocated")])
+    np.testing.assert_allclose(unalloc, 0.0, atol=1e-9)  # healthy: allocated = demand
 
 
 def test_rejects_a_wind_step():
-    # 2 m/s headwind step at t = 1 s: drag 0.6 N along +x; the velocity integrator must take
-    # over the drag acceleration D_t u_w / m and bring the vehicle back
+    """A 2 m/s headwind step at t = 1 s ([disturbance], wind off): drag 0.6 N along +x; the velocity
+    integrator must take over the drag acceleration D_t u_w / m and bring the vehicle back. Then an
+    angular step (gust rate 8 rad/s about x): the attitude returns. Measured through the real loop:
+    largest error 0.234 m at 3.3 s, 0.048 m (0.20 of it) at 10 s, below 0.3 of it from 8.1 s;
+    -vel_int_x = 0.433 m/s^2 against D_t u_w / m = 0.494 (-12 %); roll 0.039 rad at most, 0.058
+    of it at 4 s. The harness's thresholds hold unchanged (storm8 has no motor lag and no speed
+    limit, and the envelope is not reached)."""
     v = load_vehicle("storm8")
-    traj, k, s = run("px4", T=10.0, wind_step=[2.0, 0, 0, 0, 0, 0], t_step=1.0, sigma=SIGMA)
-    e = np.linalg.norm(traj[:, 9:12], axis=1)
-    assert k == traj.shape[0]
+    res, sim = _fly(hover("px4", 10.0, wind_step=[2.0, 0.0, 0.0], onset_s=1.0))
+    e = _position_error(res)
+    assert res.completed
     assert 0.05 < e.max() < 0.5
     assert e[-1] < 0.3 * e.max()
     drag_acc = v.drag_translational_Nspm[0] * 2.0 / v.mass_kg
-    assert -s["cs"].vel_int[0] == pytest.approx(drag_acc, rel=0.2)
-    # angular step (gust rate 8 rad/s about x): the attitude returns
-    traj, k, s = run("px4", T=4.0, wind_step=[0, 0, 0, 8.0, 0, 0], t_step=1.0, sigma=SIGMA)
-    assert np.abs(traj[:, 0]).max() > 0.01 and abs(traj[-1, 0]) < 0.2 * np.abs(traj[:, 0]).max()
+    assert -sim.context.cs.vel_int[0] == pytest.approx(drag_acc, rel=0.2)
+    res, _ = _fly(hover("px4", 4.0, gust_step=[8.0, 0.0, 0.0], onset_s=1.0))
+    phi = res.channel("phi")
+    assert res.completed
+    assert np.abs(phi).max() > 0.01 and abs(phi[-1]) < 0.2 * np.abs(phi).max()
 
 
 def test_same_results_with_the_jit_disabled():
+    """Both baselines through the real loop with a [disturbance] step (wind and gust rate at 0.05 s)
+    and D4 noise: the compiled and the uncompiled (NUMBA_DISABLE_JIT=1) flights agree."""
     import json
     import os
     import subprocess
     import sys
     from pathlib import Path
 
-    code = ("import json, sys; sys.path.insert(0, %r); import baseline_harness as h\n"
+    code = ("import json, sys; sys.path.insert(0, %r)\n"
+            "from baseline_scenarios import hover\n"
+            "from octoftc.sim.engine import simulate\n"
             "out = {}\n"
             "for kind in ('px4', 'indi'):\n"
-            "    tr, k, s = h.run(kind, T=0.15, wind_step=[2, 0, 0, 1, 0, 0], t_step=0.05, sigma=3e-7**0.5)\n"
-            "    out[kind] = tr[-1, :20].tolist()\n"
+            "    r = simulate(hover(kind, 0.15, wind_step=[2, 0, 0], gust_step=[1, 0, 0], onset_s=0.05))\n"
+            "    out[kind] = r.log[-1].tolist()\n"
             "print(json.dumps(out))\n") % str(Path(__file__).parent)
     env = dict(os.environ)
     res = {}
     for jit in ("0", "1"):
         env["NUMBA_DISABLE_JIT"] = jit
-        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
         assert p.returncode == 0, p.stderr
         res[jit] = json.loads(p.stdout.strip().splitlines()[-1])
     for kind in ("px4", "indi"):
         np.testing.assert_allclose(res["1"][kind], res["0"][kind], rtol=1e-9, atol=1e-12)
+        assert res["0"][kind][R.LOG_WIND] == 2.0  # the step was flown

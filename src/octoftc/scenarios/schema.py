@@ -101,6 +101,26 @@ class Wind(_Model):
     airspeed_mps: Pos | None = None
 
 
+class Disturbance(_Model):
+    """A deterministic air step in body axes (the plant's air input, as the Dryden gusts rotated
+    into body axes): from ``onset_s`` on, ``wind_mps`` (3) and ``gust_radps`` (3) are added to the
+    gusts (``[wind]`` enabled) or are the whole air input (``[wind]`` disabled). The table absent
+    (None) = no step; every existing flight is unchanged."""
+
+    onset_s: NonNeg = Field(0.0, description="time the step starts [s] (>= 0); it then stays on")
+    wind_mps: list[Float] = Field(default_factory=lambda: [0.0, 0.0, 0.0],
+                                  description="air velocity in body axes (x, y, z) [m/s]: drag on the vehicle")
+    gust_radps: list[Float] = Field(default_factory=lambda: [0.0, 0.0, 0.0],
+                                    description="gust angular rates in body axes (p, q, r) [rad/s]: damping moment")
+
+    @field_validator("wind_mps", "gust_radps")
+    @classmethod
+    def _three(cls, v):
+        if len(v) != 3:
+            raise ValueError(f"must have 3 entries (body axes x, y, z), got {len(v)}")
+        return v
+
+
 class Noise(_Model):
     enabled: Bool = True
     variance: NonNeg | list[NonNeg] = Field(3e-7, description="per-state variance (one number or 12)")
@@ -196,6 +216,8 @@ class Scenario(_Model):
     wind: Wind = Wind()
     noise: Noise = Noise()
     telemetry: Telemetry = Telemetry()
+    disturbance: Disturbance | None = Field(None, description="a deterministic air step in body axes; None = none "
+                                            "(written files omit it)")
     trajectory: Trajectory = Trajectory()
     controller: SerializeAsAny[StageConfig] = Field(default_factory=lambda: _default("controller"))
     allocation: SerializeAsAny[StageConfig] = Field(default_factory=lambda: _default("allocation"))

@@ -217,7 +217,7 @@ def position_scale_of(sc: Scenario, pa_config, w) -> float:
 
 #: The scenario fields that do not enter a design (the run's own: its faults, FDI, wind, noise...).
 _RUN_FIELDS = ("name", "description", "seed", "wind", "noise", "trajectory", "duration_s", "faults", "fdi",
-               "initial", "log_every", "after_s")
+               "initial", "log_every", "after_s", "disturbance")
 
 
 def design_table(sc: Scenario, veh: Vehicle, modules, cp, ap):
@@ -302,11 +302,16 @@ def prepare(sc: Scenario) -> Prepared:
     fp = build_fdi(fm, sc.fdi, veh, sc.dt_s, B, F)
     ap = am.build(sc.allocation, veh_d, sc.dt_s, B)
     table = design_table(sc, veh, (cm, fm, am), cp, ap)
-    lp = L.LoopParams(P, T, F, telem, D, float(sc.dt_s), n_total, bool(sc.wind.enabled), sig, math.cos(tilt), tilt,
-                      float(sc.limits.position_error_max_m), float(rotor_speed_sq_max(sc, veh)),
-                      sc.modes.two_rotor_axis == "pair", float(t_after), 0.5 * sc.duration_s, int(sc.log_every),
-                      _reconfig_params(table, n))
-    lp = lp._replace(real=real_params(sc, veh, float(sc.dt_s)))  # issue 22: IMU, fixes, estimator, motor electrics
+    dist = sc.disturbance
+    lp = L.LoopParams(P=P, T=T, F=F, telem=telem, D=D, dt=float(sc.dt_s), n_total=n_total,
+                      wind_on=bool(sc.wind.enabled), noise_sigma=sig, cos_tilt_max=math.cos(tilt), tilt_max_rad=tilt,
+                      pos_err_max_m=float(sc.limits.position_error_max_m),
+                      u_max=float(rotor_speed_sq_max(sc, veh)), pair_axis=sc.modes.two_rotor_axis == "pair",
+                      t_after=float(t_after), t_half=0.5 * sc.duration_s, log_every=int(sc.log_every),
+                      rc=_reconfig_params(table, n),
+                      dist_onset_s=math.inf if dist is None else float(dist.onset_s),
+                      dist_air=np.zeros(6) if dist is None else np.array([*dist.wind_mps, *dist.gust_radps], float),
+                      real=real_params(sc, veh, float(sc.dt_s)))  # real: issue 22, IMU, fixes, estimator, electrics
     n_channels = len(R.log_channels(n))
     check_log_budget(sc, n_channels)
     n_log = log_rows(n_total, sc.log_every)

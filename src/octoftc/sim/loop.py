@@ -106,6 +106,8 @@ class LoopParams(NamedTuple):
     t_half: float  # s: second-half window
     log_every: int
     rc: ReconfigParams
+    dist_onset_s: float  # s: the deterministic air step of [disturbance] acts from t >= dist_onset_s (inf = none)
+    dist_air: np.ndarray  # (6,) that step in body axes: wind velocity [m/s], gust angular rates [rad/s]
     real: RealParams = None  # IMU, fixes, estimator, motor electrics (octoftc.sensors.stage; set by engine.prepare)
 
 
@@ -215,14 +217,20 @@ def actuators(F, w_true, speed_rpm, u_app, speed_act, w_plant):
 # call's argument makes) and a called stage would count its arrays' references at run time.
 
 @inline_kernel
-def air_stage(wind_on, D, x, xw, rng_wind, wbuf, y6, Rt, wind_b):
-    """Air: the Dryden gusts y6 (turbulence frame = earth axes), rotated into body axes (wind_b)."""
+def air_stage(wind_on, D, x, xw, rng_wind, wbuf, y6, Rt, wind_b, t, dist_onset_s, dist_air):
+    """Air: the Dryden gusts y6 (turbulence frame = earth axes), rotated into body axes (wind_b);
+    then the deterministic step of [disturbance] (``dist_air``, body axes) from t >= dist_onset_s
+    (inf: none): added to the gusts with the wind on, the whole air input with it off (wind_b is
+    zero otherwise)."""
     if wind_on:
         dcm_body_from_earth(x[0], x[1], x[2], Rt)
         dryden_step(xw, D, rng_wind, wbuf, y6)
         for i in range(3):
             wind_b[i] = Rt[i, 0] * y6[0] + Rt[i, 1] * y6[1] + Rt[i, 2] * y6[2]
             wind_b[3 + i] = Rt[i, 0] * y6[3] + Rt[i, 1] * y6[4] + Rt[i, 2] * y6[5]
+    if t >= dist_onset_s:
+        for i in range(6):
+            wind_b[i] = (wind_b[i] if wind_on else 0.0) + dist_air[i]
 
 
 @inline_kernel
@@ -511,6 +519,8 @@ def advance_one(h, m, n_steps, u_ext, external):
     u_last = meas.u_last
     u_esc = rs.u_esc
     sig = lp.noise_sigma
+    dist_onset_s = lp.dist_onset_s
+    dist_air = lp.dist_air
     onset = F.onset_s
     diag = cout.diag
     att_d = cout.att_d
@@ -524,7 +534,7 @@ def advance_one(h, m, n_steps, u_ext, external):
             resume = False
         else:
             true_effectiveness(t, F, w_true)  # faults (true): w_i(t)
-            air_stage(lp.wind_on, lp.D, x, xw, rng_wind, wbuf, y6, Rt, wind_b)
+            air_stage(lp.wind_on, lp.D, x, xw, rng_wind, wbuf, y6, Rt, wind_b, t, dist_onset_s, dist_air)
             sensors_stage(rp, rs, lp.telem, k, dt, P, x, u_app, w_plant, wind_b, speed_act, sig, rng_noise,
                           rng_telem, telem_buf, meas)
             fdi_step(fp, fs, t, dt, meas, u_last, report)
