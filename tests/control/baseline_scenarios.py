@@ -10,7 +10,10 @@ axes from ``onset_s``).
 
 from __future__ import annotations
 
+import numpy as np
+
 from octoftc.scenarios.builtin import builtin_scenario
+from octoftc.sim.engine import Simulator
 
 #: controller kind -> the allocator it is flown with (docs/baselines.md)
 PAIRS = {"px4": "seqdesat", "indi": "wls"}
@@ -30,3 +33,16 @@ def hover(kind: str, duration_s: float, seed: int = 1, noise: bool = True, wind_
                              "gust_radps": [float(v) for v in (gust_step or (0.0, 0.0, 0.0))]}
     ch.update(changes)
     return builtin_scenario("case1").with_(name=f"{kind}-hover", **ch)
+
+
+def fly(sc):
+    """Fly ``sc`` through the real loop: (the SimResult, the Simulator: its context holds the kinds' state)."""
+    sim = Simulator(sc)
+    sim.advance(sim.prepared.lp.n_total)
+    return sim.result(), sim
+
+
+def position_error(res):
+    """|p - p_d| [m] at every logged sample of ``res``."""
+    return np.linalg.norm(np.column_stack([res.channel(c) - res.channel(d) for c, d in
+                                           (("x_e", "x_d"), ("y_e", "y_d"), ("z_e", "z_d"))]), axis=1)

@@ -4,7 +4,9 @@
 import numpy as np
 import pytest
 
+from baseline_scenarios import fly as _fly
 from baseline_scenarios import hover
+from baseline_scenarios import position_error as _position_error
 from octoftc.allocation import seqdesat, wls
 from octoftc.control import indi, px4
 from octoftc.plant.geometry import effectiveness_matrix
@@ -67,18 +69,6 @@ def test_gain_design_gives_the_designed_damping():
 def test_config_rejects_unknown_keys():
     with pytest.raises(ValueError):
         indi.Config(filter_cutof_hz=10.0)
-
-
-def _fly(sc):
-    """Fly ``sc`` through the real loop: (the SimResult, the Simulator: its context holds the kinds' state)."""
-    sim = Simulator(sc)
-    sim.advance(sim.prepared.lp.n_total)
-    return sim.result(), sim
-
-
-def _position_error(res):
-    return np.linalg.norm(np.column_stack([res.channel(c) - res.channel(d) for c, d in
-                                           (("x_e", "x_d"), ("y_e", "y_d"), ("z_e", "z_d"))]), axis=1)
 
 
 def test_hover_holds_with_sensor_noise():

@@ -5,14 +5,15 @@ import math
 import numpy as np
 import pytest
 
+from baseline_scenarios import fly as _fly
 from baseline_scenarios import hover
+from baseline_scenarios import position_error as _position_error
 from octoftc.control import px4
 from octoftc.control.px4.attitude import attitude_rate_setpoint, q_from_euler
 from octoftc.plant.geometry import effectiveness_matrix
 from octoftc.plant.vehicle import load_vehicle
 from octoftc.sim import records as R
 from octoftc.sim.contracts import REF_SIZE, new_controller_output, new_measured, new_report
-from octoftc.sim.engine import Simulator
 
 
 def test_config_uses_px4_names_and_rejects_unknown_keys():
@@ -85,18 +86,6 @@ def test_rate_integrator_frozen_while_allocation_short_of_demand():
         integral[short] = s.rate_int[0]
     assert integral[False] > 0.0
     assert integral[True] < 0.05 * integral[False]
-
-
-def _fly(sc):
-    """Fly ``sc`` through the real loop: (the SimResult, the Simulator: its context holds the kinds' state)."""
-    sim = Simulator(sc)
-    sim.advance(sim.prepared.lp.n_total)
-    return sim.result(), sim
-
-
-def _position_error(res):
-    return np.linalg.norm(np.column_stack([res.channel(c) - res.channel(d) for c, d in
-                                           (("x_e", "x_d"), ("y_e", "y_d"), ("z_e", "z_d"))]), axis=1)
 
 
 def test_hover_holds_with_sensor_noise():
