@@ -58,13 +58,14 @@ def build(config, vehicle, dt, B) -> Params:
     Ixx, Iyy, Izz = (float(v) for v in vehicle.inertia_kgm2)
     joint = config.kind == "joint"
     exact = True if joint else config.weighting == "exact"
-    return Params(np.ascontiguousarray(B, dtype=float), Ixx, Iyy, Izz, joint, exact, bool(config.redistribute))
+    return Params(B=np.ascontiguousarray(B, dtype=float), Ixx=Ixx, Iyy=Iyy, Izz=Izz, joint=joint, exact_weighting=exact,
+                  redistribute=bool(config.redistribute))
 
 
 def init_state(params: Params) -> State:
     n = params.B.shape[1]
-    return State(np.zeros((n, 6)), np.zeros((n, n, 6)), np.zeros(n, np.int64), np.full(1, -1, np.int64),
-                 np.zeros(6), np.zeros(1, np.int64))
+    return State(A=np.zeros((n, 6)), A_minus=np.zeros((n, n, 6)), have_minus=np.zeros(n, np.int64),
+                 version_seen=np.full(1, -1, np.int64), d=np.zeros(6), n_updates=np.zeros(1, np.int64))
 
 
 @kernel

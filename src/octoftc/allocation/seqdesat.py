@@ -117,8 +117,9 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
     B = np.ascontiguousarray(np.asarray(B, dtype=float))
     if B.ndim != 2 or B.shape[0] != 4:
         raise ShapeError(f"B must have shape (4, n), got {B.shape}")
-    return Params(B, _healthy_scale(B), float(config.axis_drop_tol), float(config.desat_min_entry),
-                  float(config.small_entry), float(config.yaw_headroom))
+    return Params(B=B, scale=_healthy_scale(B), axis_drop_tol=float(config.axis_drop_tol),
+                  desat_min_entry=float(config.desat_min_entry), small_entry=float(config.small_entry),
+                  yaw_headroom=float(config.yaw_headroom))
 
 
 def init_state(params: Params) -> State:
@@ -127,7 +128,7 @@ def init_state(params: Params) -> State:
     iv[IV_VERSION] = -1
     fv = np.zeros((4, max(n, 4)))
     fv[FV_KEPT, :4] = 1.0
-    return State(np.zeros((n, 4)), np.zeros(4), iv, fv, np.zeros((12, max(n, 8))))
+    return State(mix=np.zeros((n, 4)), allocated=np.zeros(4), iv=iv, fv=fv, W=np.zeros((12, max(n, 8))))
 
 
 @kernel

@@ -87,7 +87,7 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
     """The joint allocator and an empty per-set table (every mask filled in flight, :func:`install_set`)."""
     jc = pinv.JointConfig(redistribute=config.redistribute)
     n = np.asarray(B).shape[1]
-    return Params(pinv.build(jc, vehicle, dt, B), np.ones((2 ** n, n)), True)
+    return Params(joint=pinv.build(jc, vehicle, dt, B), mask=np.ones((2 ** n, n)), pair_axis=True)
 
 
 def follows_report(params: Params) -> bool:
@@ -110,7 +110,7 @@ NEEDS_DESIGN = False
 
 def init_state(params: Params) -> State:
     n = params.mask.shape[1]
-    return State(pinv.init_state(params.joint), new_report(n), np.full(1, -1, np.int64))
+    return State(joint=pinv.init_state(params.joint), rep=new_report(n), seen=np.full(1, -1, np.int64))
 
 
 @kernel

@@ -107,15 +107,16 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
     I = vehicle.inertia_kgm2
     D = np.array([1.0 / vehicle.mass_kg, 1.0 / I[0], 1.0 / I[1], 1.0 / I[2]])
     Dw = np.ascontiguousarray(np.vstack([D, np.asarray(config.priorities, float)]))
-    return Params(B, Dw, rotor_max_sq(vehicle, config.thrust_to_weight), math.sqrt(config.gamma), float(config.W_u),
-                  int(config.max_iter))
+    return Params(B=B, Dw=Dw, u_ref=rotor_max_sq(vehicle, config.thrust_to_weight), sqrt_gamma=math.sqrt(config.gamma),
+                  W_u=float(config.W_u), max_iter=int(config.max_iter))
 
 
 def init_state(params: Params) -> State:
     n = params.B.shape[1]
     iv = np.zeros((3, max(n, 3)), np.int64)
     iv[IV_MISC, MISC_VERSION] = -1
-    return State(np.zeros((2, 4, n)), np.zeros((2, 4 + n, n)), np.zeros((6, 4 + n)), iv, np.zeros(4))
+    return State(GK=np.zeros((2, 4, n)), AR=np.zeros((2, 4 + n, n)), fv=np.zeros((6, 4 + n)), iv=iv,
+                 allocated=np.zeros(4))
 
 
 @kernel

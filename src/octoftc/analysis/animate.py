@@ -68,8 +68,9 @@ class RotorGeometry(NamedTuple):
 
     @classmethod
     def from_vehicle(cls, veh) -> "RotorGeometry":
-        return cls(float(veh.arm_m), tuple(float(a) for a in veh.azimuth_deg), tuple(int(s) for s in veh.spin),
-                   float(veh.thrust_coeff_N_per_rpm2), float(veh.weight_N))
+        return cls(arm_m=float(veh.arm_m), azimuth_deg=tuple(float(a) for a in veh.azimuth_deg),
+                   spin=tuple(int(s) for s in veh.spin), thrust_coeff=float(veh.thrust_coeff_N_per_rpm2),
+                   weight_N=float(veh.weight_N))
 
     @property
     def n(self) -> int:

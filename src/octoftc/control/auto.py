@@ -75,7 +75,7 @@ MODE_SELECT = "trim"
 def build(config: Config, vehicle, dt: float, B) -> Params:
     """The SMC, and the primary-axis designs: a table filled in flight from the reported sets, or
     one design named by ``primary_axis.effectiveness`` (a study of a known set)."""
-    return Params(_smc.build(config.smc, vehicle, dt, B), _pa.build(config.primary_axis, vehicle, dt, B))
+    return Params(smc=_smc.build(config.smc, vehicle, dt, B), pa=_pa.build(config.primary_axis, vehicle, dt, B))
 
 
 def follows_report(params: Params) -> bool:
@@ -124,7 +124,7 @@ def _level_full(vehicle, B, w) -> bool:
 
 
 def init_state(params: Params) -> State:
-    return State(_smc.init_state(params.smc), _pa.init_state(params.pa))
+    return State(smc=_smc.init_state(params.smc), pa=_pa.init_state(params.pa))
 
 
 @kernel

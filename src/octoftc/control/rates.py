@@ -66,7 +66,7 @@ def build(config: Config, vehicle, dt, B) -> Params:
         raise ConfigError(f"field 'controller.k_rate' = {config.k_rate!r}: each must be > 0 and <= 1/dt = "
                           f"{1.0 / dt:g} 1/s", field="controller.k_rate", value=config.k_rate)
     Ixx, Iyy, Izz = (float(v) for v in vehicle.inertia_kgm2)
-    return Params(k, Ixx, Iyy, Izz, float(vehicle.weight_N))
+    return Params(k=k, Ixx=Ixx, Iyy=Iyy, Izz=Izz, hover_thrust_N=float(vehicle.weight_N))
 
 
 def init_state(params: Params) -> State:

@@ -190,16 +190,18 @@ class State(NamedTuple):
 def build(config: Config, vehicle, dt: float, B) -> Params:
     d = designs(config)
     Ixx, Iyy, Izz = (float(v) for v in vehicle.inertia_kgm2)
-    return Params(np.ascontiguousarray(d.inner.M), d.inner.Phi, d.inner.P2, d.inner.rho, d.inner.delta,
-                  INNER_FORMS.index(config.inner_form), np.ascontiguousarray(d.outer.M), d.outer.Phi, d.outer.rho,
-                  d.outer.delta, OUTER_FORMS.index(config.outer_form), config.yaw.Kp, config.yaw.Kd, config.yaw.Ki,
-                  (Iyy - Izz) / Ixx, (Izz - Ixx) / Iyy, float(vehicle.mass_kg), float(vehicle.gravity_mps2),
-                  Ixx, Iyy, Izz)
+    return Params(M_in=np.ascontiguousarray(d.inner.M), Phi_in=d.inner.Phi, P2_in=d.inner.P2, rho_in=d.inner.rho,
+                  delta_in=d.inner.delta, inner_form=INNER_FORMS.index(config.inner_form),
+                  M_out=np.ascontiguousarray(d.outer.M), Phi_out=d.outer.Phi, rho_out=d.outer.rho,
+                  delta_out=d.outer.delta, outer_form=OUTER_FORMS.index(config.outer_form), Kp=config.yaw.Kp,
+                  Kd=config.yaw.Kd, Ki=config.yaw.Ki, c1=(Iyy - Izz) / Ixx, c2=(Izz - Ixx) / Iyy,
+                  mass=float(vehicle.mass_kg), g=float(vehicle.gravity_mps2), Ixx=Ixx, Iyy=Iyy, Izz=Izz)
 
 
 def init_state(params: Params) -> State:
     z = np.zeros
-    return State(z(3), z(2), z(1), z((3, 3)), z(3), z(3), z(3), z(3), z(3), z(2), z(2), z(2), z(2), z(2), z(2))
+    return State(x_c=z(3), x_r=z(2), yaw_int=z(1), Rm=z((3, 3)), pos=z(3), vel=z(3), s_out=z(3), u_o=z(3), fm=z(3),
+                 att=z(2), rates=z(2), att_d=z(2), s_in=z(2), vhat=z(2), dxr=z(2))
 
 
 @kernel

@@ -499,15 +499,15 @@ def discretize(spec: DrydenSpec, dt: float) -> DrydenDiscrete:
         Ads.append(Ad)
         Lds.append(_psd_sqrt(Qd))
     C = np.hstack([b[2] for b in blocks])
-    out = []
-    for M in (linalg.block_diag(*Ads), linalg.block_diag(*Lds), C):
+    out = {}
+    for name, M in (("Ad", linalg.block_diag(*Ads)), ("Ld", linalg.block_diag(*Lds)), ("C", C)):
         M = np.ascontiguousarray(M, dtype=np.float64)
         if not np.all(np.isfinite(M)):
             raise ConfigError(f"wind: discretisation with dt_s = {dt!r} is not finite for {spec}", field="dt_s",
                               value=dt)
         M.setflags(write=False)
-        out.append(M)
-    return DrydenDiscrete(*out)
+        out[name] = M
+    return DrydenDiscrete(**out)
 
 
 def stationary_covariance(D: DrydenDiscrete) -> np.ndarray:

@@ -252,7 +252,8 @@ class Core:
         sim.seed = seed
         c = self.contexts[m]
         prep = sim.prepared
-        _copy_into(L.FaultParams(*faults), c.lp.F, "lp.F")
+        onset, w_final, ramp, kind = faults  # draw_faults' order
+        _copy_into(L.FaultParams(onset_s=onset, w_final=w_final, ramp_s=ramp, kind=kind), c.lp.F, "lp.F")
         sc = self.base_scenario
         cm, fm, am = prep.modules
         fp = E.build_fdi(fm, sc.fdi, prep.vehicle, sc.dt_s, np.asarray(c.lp.P.B), c.lp.F)

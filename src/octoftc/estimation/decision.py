@@ -111,14 +111,17 @@ def _steps(s: float, dt: float) -> int:
 
 
 def build_decision(cfg: DecisionConfig, dt: float) -> DecisionParams:
-    return DecisionParams(float(cfg.w_on), float(cfg.w_off), float(cfg.w_total), _steps(cfg.dwell_on_s, dt),
-                          _steps(cfg.dwell_total_s, dt), _steps(cfg.dwell_off_s, dt), float(cfg.quantum),
-                          dt / (cfg.settle_s + dt), bool(cfg.latch_total), float(cfg.score_on))
+    return DecisionParams(w_on=float(cfg.w_on), w_off=float(cfg.w_off), w_total=float(cfg.w_total),
+                          n_on=_steps(cfg.dwell_on_s, dt), n_total=_steps(cfg.dwell_total_s, dt),
+                          n_off=_steps(cfg.dwell_off_s, dt), quantum=float(cfg.quantum),
+                          a_settle=dt / (cfg.settle_s + dt), latch_total=bool(cfg.latch_total),
+                          score_on=float(cfg.score_on))
 
 
 def init_decision(dp: DecisionParams, n: int) -> DecisionState:
     z = np.zeros(n, np.int64)
-    return DecisionState(z.copy(), z.copy(), z.copy(), z.copy(), np.ones(n), np.zeros(n), z.copy())
+    return DecisionState(status=z.copy(), c_on=z.copy(), c_total=z.copy(), c_off=z.copy(), w_mean=np.ones(n),
+                         score=np.zeros(n), total_now=z.copy())
 
 
 @kernel

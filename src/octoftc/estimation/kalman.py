@@ -229,15 +229,16 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
     fp = build_front(plant, dt, config.tau_s)
     fp = fp._replace(B=np.ascontiguousarray(B, dtype=float))
     r2 = np.array([config.sigma_F_N, config.sigma_LM_Nm, config.sigma_LM_Nm, config.sigma_N_Nm]) ** 2
-    return Params(fp, build_decision(config.decision, dt), r2, 1.0 / r2, config.q_w ** 2 * dt, config.p0,
-                  config.p_min, config.p_max, config.p_isolate, config.glr_threshold, config.fit_min,
-                  max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
-                  dt / (config.tau_bias_s + dt), dt / (config.tau_slow_s + dt), config.glr_slow_threshold,
-                  dt / (config.tau_var_s + dt), config.bias_freeze, dt / (config.tau_telemetry_s + dt),
-                  int(round(config.telemetry_delay_s / dt)),
-                  max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))), build_total_loss(config, dt),
-                  config.update_every, bool(config.total_joint),
-                  config.joint_margin)
+    return Params(front=fp, dec=build_decision(config.decision, dt), r2=r2, r_inv2=1.0 / r2, q_dt=config.q_w ** 2 * dt,
+                  p0=config.p0, p_min=config.p_min, p_max=config.p_max, p_isolate=config.p_isolate,
+                  glr=config.glr_threshold, fit_min=config.fit_min,
+                  n_iso=max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), tel_on=config.telemetry_ratio_on,
+                  a_bias=dt / (config.tau_bias_s + dt), a_slow=dt / (config.tau_slow_s + dt),
+                  glr_slow=config.glr_slow_threshold, a_var=dt / (config.tau_var_s + dt),
+                  bias_freeze=config.bias_freeze, a_tel=dt / (config.tau_telemetry_s + dt),
+                  n_tel_delay=int(round(config.telemetry_delay_s / dt)),
+                  n_tel=max(1, int(math.ceil(config.telemetry_dwell_s / dt - 1e-9))), tl=build_total_loss(config, dt),
+                  m_update=config.update_every, joint=bool(config.total_joint), joint_margin=config.joint_margin)
 
 
 def r2_of(params: Params) -> np.ndarray:
@@ -247,13 +248,13 @@ def r2_of(params: Params) -> np.ndarray:
 def init_state(params: Params) -> State:
     n = params.front.B.shape[1]
     z = np.zeros(n, np.int64)
-    return State(init_front(params.front), init_decision(params.dec, n), np.ones(n), params.p0 * np.eye(n),
-                 np.zeros(4), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((4, n)), z.copy(), z.copy(), np.zeros(2),
-                 np.zeros(4), np.zeros(4),
-                 np.zeros(n), np.zeros(n), 1.0 / r2_of(params), np.zeros(4),
-                 np.zeros(n), np.zeros(n), np.zeros((params.n_tel_delay + 1, n)), np.zeros(1, np.int64),
-                 init_total_loss(params.tl, n), np.zeros(1, np.int64), np.zeros(2, np.int64), np.zeros(2, np.int64),
-                 np.zeros(n, np.int64))
+    return State(front=init_front(params.front), dec=init_decision(params.dec, n), w=np.ones(n),
+                 P=params.p0 * np.eye(n), e=np.zeros(4), delta=np.zeros(n), J=np.zeros(n), Ph=np.zeros(n),
+                 H=np.zeros((4, n)), iso_count=z.copy(), tel_count=z.copy(), stat=np.zeros(2), bias=np.zeros(4),
+                 e_slow=np.zeros(4), J_slow=np.zeros(n), d_slow=np.zeros(n), r_inv2=1.0 / r2_of(params),
+                 var=np.zeros(4), tel_num=np.zeros(n), tel_den=np.zeros(n), ubuf=np.zeros((params.n_tel_delay + 1, n)),
+                 k=np.zeros(1, np.int64), tl=init_total_loss(params.tl, n), since=np.zeros(1, np.int64),
+                 jt=np.zeros(2, np.int64), jf=np.zeros(2, np.int64), cand=np.zeros(n, np.int64))
 
 
 @kernel

@@ -64,7 +64,8 @@ def build(config: Config, vehicle, dt, B, faults=None) -> Params:
         first = float(onset[np.isfinite(onset)].min()) if np.any(np.isfinite(onset)) else 0.0
         onset = np.where(np.isfinite(onset) | (rep != 1.0), np.where(np.isfinite(onset), onset, first), np.inf)
         w_final = rep
-    return Params(onset + config.delay_s, np.asarray(faults.ramp_s, dtype=float), w_final, float(config.quantum))
+    return Params(t_report=onset + config.delay_s, ramp_s=np.asarray(faults.ramp_s, dtype=float), w_final=w_final,
+                  quantum=float(config.quantum))
 
 
 def init_state(params: Params) -> State:

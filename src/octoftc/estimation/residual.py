@@ -87,12 +87,13 @@ def build_total_loss(config: TotalLossTestConfig, dt: float) -> TotalLossParams:
     persistence in steps."""
     r2_raw = np.array([config.sigma_raw_F_N, config.sigma_raw_LM_Nm, config.sigma_raw_LM_Nm,
                        config.sigma_raw_N_Nm]) ** 2
-    return TotalLossParams(r2_raw, config.total_glr, config.total_fit_min,
-                           max(1, int(math.ceil(config.total_dwell_s / dt - 1e-9))))
+    return TotalLossParams(r2_raw=r2_raw, glr=config.total_glr, fit_min=config.total_fit_min,
+                           n_total=max(1, int(math.ceil(config.total_dwell_s / dt - 1e-9))))
 
 
 def init_total_loss(tp: TotalLossParams, n: int) -> TotalLossState:
-    return TotalLossState(np.zeros(4), np.zeros(4), 1.0 / tp.r2_raw, np.zeros(n), np.zeros(n), np.zeros(n, np.int64))
+    return TotalLossState(e_raw=np.zeros(4), var_raw=np.zeros(4), r_inv2_raw=1.0 / tp.r2_raw, d_raw=np.zeros(n),
+                          J_raw=np.zeros(n), count=np.zeros(n, np.int64))
 
 
 @inline_kernel
@@ -144,18 +145,18 @@ class FrontState(NamedTuple):
 
 def build_front(plant, dt: float, tau: float) -> FrontParams:
     """Front-end parameters from a :class:`octoftc.plant.dynamics.PlantParams`."""
-    return FrontParams(np.ascontiguousarray(plant.B, dtype=float), float(plant.mass), float(plant.Ixx),
-                       float(plant.Iyy), float(plant.Izz), float(plant.g), float(plant.Jr),
-                       np.asarray(plant.Dr, dtype=float).copy(), float(plant.Dt[2]),
-                       np.asarray(plant.spin, dtype=float).copy(), float(plant.rpm_to_radps),
-                       float(dt / (tau + dt)), float(dt),
-                       math.exp(-dt / plant.motor_tau) if plant.motor_tau > 0.0 else 0.0)
+    return FrontParams(B=np.ascontiguousarray(plant.B, dtype=float), mass=float(plant.mass), Ixx=float(plant.Ixx),
+                       Iyy=float(plant.Iyy), Izz=float(plant.Izz), g=float(plant.g), Jr=float(plant.Jr),
+                       Dr=np.asarray(plant.Dr, dtype=float).copy(), Dtz=float(plant.Dt[2]),
+                       spin=np.asarray(plant.spin, dtype=float).copy(), rpm_to_radps=float(plant.rpm_to_radps),
+                       alpha=float(dt / (tau + dt)), dt=float(dt),
+                       lag=math.exp(-dt / plant.motor_tau) if plant.motor_tau > 0.0 else 0.0)
 
 
 def init_front(fp: FrontParams) -> FrontState:
     n = fp.B.shape[1]
-    return FrontState(np.zeros(12), np.zeros(4), np.zeros(n), np.zeros(4), np.zeros(1, np.int64), np.zeros(n),
-                      np.zeros(n))
+    return FrontState(x_prev=np.zeros(12), y=np.zeros(4), u_f=np.zeros(n), y_raw=np.zeros(4),
+                      started=np.zeros(1, np.int64), om_hat=np.zeros(n), u_m=np.zeros(n))
 
 
 @kernel

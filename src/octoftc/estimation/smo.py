@@ -148,25 +148,27 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
     P = plant_params(vehicle)
     rho = np.array([config.rho_F_N, config.rho_LM_Nm, config.rho_LM_Nm, config.rho_N_Nm])
     r2 = np.array([config.sigma_F_N, config.sigma_LM_Nm, config.sigma_LM_Nm, config.sigma_N_Nm]) ** 2
-    return Params(np.ascontiguousarray(B, dtype=float), float(P.mass), float(P.Ixx), float(P.Iyy), float(P.Izz),
-                  float(P.g), float(P.Jr), np.asarray(P.Dr, float).copy(), float(P.Dt[2]),
-                  np.asarray(P.spin, float).copy(), float(P.rpm_to_radps), rho, rho * dt / config.kappa,
-                  dt / (config.tau_eq_s + dt), dt / (config.tau_slow_s + dt), dt / (config.tau_bias_s + dt),
-                  dt / (config.tau_var_s + dt), min(1.0, dt / config.tau_adapt_s),
-                  min(1.0, dt / config.tau_track_s), int(round(config.lock_s / dt)), r2, config.glr_threshold,
-                  config.glr_slow_threshold, config.fit_min,
-                  max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), config.telemetry_ratio_on,
-                  build_decision(config.decision, dt), build_total_loss(config, dt))
+    return Params(B=np.ascontiguousarray(B, dtype=float), mass=float(P.mass), Ixx=float(P.Ixx), Iyy=float(P.Iyy),
+                  Izz=float(P.Izz), g=float(P.g), Jr=float(P.Jr), Dr=np.asarray(P.Dr, float).copy(), Dtz=float(P.Dt[2]),
+                  spin=np.asarray(P.spin, float).copy(), rpm_to_radps=float(P.rpm_to_radps), rho=rho,
+                  phi=rho * dt / config.kappa, a_eq=dt / (config.tau_eq_s + dt), a_slow=dt / (config.tau_slow_s + dt),
+                  a_bias=dt / (config.tau_bias_s + dt), a_var=dt / (config.tau_var_s + dt),
+                  k_adapt=min(1.0, dt / config.tau_adapt_s), k_track=min(1.0, dt / config.tau_track_s),
+                  n_lock=int(round(config.lock_s / dt)), r2=r2, glr=config.glr_threshold,
+                  glr_slow=config.glr_slow_threshold, fit_min=config.fit_min,
+                  n_iso=max(1, int(math.ceil(config.isolation_dwell_s / dt - 1e-9))), tel_on=config.telemetry_ratio_on,
+                  dec=build_decision(config.decision, dt), tl=build_total_loss(config, dt))
 
 
 def init_state(params: Params) -> State:
     n = params.B.shape[1]
     z4 = lambda: np.zeros(4)  # noqa: E731
     zi = np.zeros(n, np.int64)
-    return State(z4(), z4(), z4(), z4(), z4(), z4(), 1.0 / params.r2, z4(), z4(), np.ones(n), np.zeros(n),
-                 np.zeros(n), np.zeros(n), np.zeros(n), zi.copy(), zi.copy(), zi.copy(), np.zeros(1, np.int64),
-                 np.zeros(2, np.int64), np.zeros(2),
-                 init_decision(params.dec, n), z4(), init_total_loss(params.tl, n))
+    return State(z_hat=z4(), nu=z4(), nu_eq=z4(), nu_slow=z4(), bias=z4(), var=z4(), r_inv2=1.0 / params.r2, f0=z4(),
+                 e=z4(), w=np.ones(n), delta=np.zeros(n), J=np.zeros(n), d_slow=np.zeros(n), J_slow=np.zeros(n),
+                 iso_count=zi.copy(), active=zi.copy(), tel_count=zi.copy(), started=np.zeros(1, np.int64),
+                 lock=np.zeros(2, np.int64), stat=np.zeros(2), dec=init_decision(params.dec, n), z_prev=z4(),
+                 tl=init_total_loss(params.tl, n))
 
 
 @kernel

@@ -76,16 +76,17 @@ class State(NamedTuple):
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
-    return Params(dt / (dt + config.tau_s), dt / (dt + config.tau_telemetry_s), config.balance_on, config.balance_off,
-                  config.min_motors, int(round(config.telemetry_delay_s / dt)), int(vehicle.n_rotors),
-                  build_decision(config.decision, dt))
+    return Params(alpha=dt / (dt + config.tau_s), alpha_tel=dt / (dt + config.tau_telemetry_s),
+                  balance_on=config.balance_on, balance_off=config.balance_off, min_motors=config.min_motors,
+                  n_delay=int(round(config.telemetry_delay_s / dt)), n=int(vehicle.n_rotors),
+                  dec=build_decision(config.decision, dt))
 
 
 def init_state(params: Params) -> State:
     n = params.n
-    return State(np.zeros(n), np.ones(n), np.zeros((params.n_delay + 1, n)), np.zeros(1, np.int64),
-                 np.ones(1, np.int64), np.zeros(1, np.int64), np.ones(n), np.array([1.0, 1.0]),
-                 init_decision(params.dec, n))
+    return State(out_f=np.zeros(n), ratio=np.ones(n), ubuf=np.zeros((params.n_delay + 1, n)), k=np.zeros(1, np.int64),
+                 balanced=np.ones(1, np.int64), lost=np.zeros(1, np.int64), w=np.ones(n), stat=np.array([1.0, 1.0]),
+                 dec=init_decision(params.dec, n))
 
 
 @kernel

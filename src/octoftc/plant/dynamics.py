@@ -51,13 +51,12 @@ def _plant_params_cached(vehicle: Vehicle, geometry: str) -> PlantParams:
     Ixx, Iyy, Izz = vehicle.inertia_kgm2
     B = np.ascontiguousarray(effectiveness_matrix(vehicle, geometry))
     B.setflags(write=False)
-    return PlantParams(
-        float(vehicle.mass_kg), float(Ixx), float(Iyy), float(Izz), float(vehicle.gravity_mps2),
-        float(vehicle.rotor_inertia_kgm2),
-        np.asarray(vehicle.drag_translational_Nspm, dtype=float),
-        np.asarray(vehicle.drag_rotational_Nmsprad, dtype=float),
-        B, np.asarray(vehicle.spin, dtype=float), RPM_TO_RADPS, float(vehicle.motor_time_constant_s),
-    )
+    return PlantParams(mass=float(vehicle.mass_kg), Ixx=float(Ixx), Iyy=float(Iyy), Izz=float(Izz),
+                       g=float(vehicle.gravity_mps2), Jr=float(vehicle.rotor_inertia_kgm2),
+                       Dt=np.asarray(vehicle.drag_translational_Nspm, dtype=float),
+                       Dr=np.asarray(vehicle.drag_rotational_Nmsprad, dtype=float), B=B,
+                       spin=np.asarray(vehicle.spin, dtype=float), rpm_to_radps=RPM_TO_RADPS,
+                       motor_tau=float(vehicle.motor_time_constant_s))
 
 
 def plant_params(vehicle: Vehicle, geometry: str = "ring") -> PlantParams:
@@ -194,7 +193,8 @@ class RK4Work(NamedTuple):
 
 
 def rk4_work() -> RK4Work:
-    return RK4Work(*(np.zeros(N_STATES) for _ in range(5)), np.zeros(5))
+    return RK4Work(k1=np.zeros(N_STATES), k2=np.zeros(N_STATES), k3=np.zeros(N_STATES), k4=np.zeros(N_STATES),
+                   xt=np.zeros(N_STATES), f5=np.zeros(5))
 
 
 @kernel

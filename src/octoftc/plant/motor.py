@@ -62,9 +62,10 @@ def motor_params(vehicle) -> MotorParams:
     m = getattr(vehicle, "motor", None)
     d = float(vehicle.torque_coeff_Nm_per_rpm2)
     if m is None:
-        return MotorParams(False, False, 1.0, 1.0, 0.0, 0.0, 1.0, d)
-    return MotorParams(True, m.esc == "duty", 60.0 / (2.0 * math.pi * m.kv_rpm_per_V), 1.0 / m.kv_rpm_per_V,
-                       float(m.resistance_ohm), float(m.no_load_current_A), float(m.battery_V), d)
+        return MotorParams(on=False, open_loop=False, kt=1.0, ke=1.0, R=0.0, i0=0.0, v_bat=1.0, d=d)
+    return MotorParams(on=True, open_loop=m.esc == "duty", kt=60.0 / (2.0 * math.pi * m.kv_rpm_per_V),
+                       ke=1.0 / m.kv_rpm_per_V, R=float(m.resistance_ohm), i0=float(m.no_load_current_A),
+                       v_bat=float(m.battery_V), d=d)
 
 
 @kernel

@@ -103,11 +103,11 @@ class Params(NamedTuple):
 
 def build(cfg, g: float, attitude_fixes: bool = False) -> Params:
     if cfg is None or cfg.kind == "ideal":
-        return Params(KIND_IDEAL, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, g)
+        return Params(kind=KIND_IDEAL, kp=0.0, ki=0.0, kR=0.0, kiR=0.0, kb=0.0, k1=0.0, k2=0.0, k3=0.0, kv=0.0, g=g)
     w = cfg.position_bandwidth_radps
-    return Params(KIND_COMPLEMENTARY, cfg.attitude_kp, cfg.attitude_ki, cfg.fix_attitude_gain, cfg.fix_attitude_ki,
-                  cfg.accel_bias_gain if attitude_fixes else 0.0, 3 * w, 3 * w * w,
-                  w ** 3 if cfg.accel_correction else 0.0, cfg.velocity_gain, g)
+    return Params(kind=KIND_COMPLEMENTARY, kp=cfg.attitude_kp, ki=cfg.attitude_ki, kR=cfg.fix_attitude_gain,
+                  kiR=cfg.fix_attitude_ki, kb=cfg.accel_bias_gain if attitude_fixes else 0.0, k1=3 * w, k2=3 * w * w,
+                  k3=w ** 3 if cfg.accel_correction else 0.0, kv=cfg.velocity_gain, g=g)
 
 
 class State(NamedTuple):
@@ -136,8 +136,8 @@ def init_state(x0: np.ndarray, cfg) -> State:
     err = np.radians(getattr(cfg, "initial_attitude_error_deg", [0.0, 0.0, 0.0]))
     phi, theta, psi = x0[0] + err[0], x0[1] + err[1], x0[2] + err[2]
     q = euler_to_quat(phi, theta, psi)
-    st = State(q, np.zeros(3), np.zeros(3), np.zeros(3), x0[9:12].copy(), np.zeros(3), np.zeros((3, 3)),
-               np.array([psi]), np.zeros((3, 3)), np.zeros((3, 3)))
+    st = State(q=q, bg=np.zeros(3), c=np.zeros(3), ba=np.zeros(3), p=x0[9:12].copy(), v=np.zeros(3), R=np.zeros((3, 3)),
+               psi=np.array([psi]), Rf=np.zeros((3, 3)), Rh=np.zeros((3, 3)))
     quat_to_dcm(st.q, st.R)
     # the true earth velocity (R_eb of the true attitude times the body velocity)
     qt = euler_to_quat(x0[0], x0[1], x0[2])

@@ -59,7 +59,7 @@ def imu_params(cfg: ImuConfig | None, dt: float) -> ImuParams:
     """Per-sample numbers of (I1)-(I3) for a loop step ``dt`` (None: an IMU that is off, never sampled)."""
     if cfg is None:
         z = np.zeros(6)
-        return ImuParams(1, z, np.ones(6), z.copy(), z.copy())
+        return ImuParams(every=1, sigma=z, phi=np.ones(6), sigma_b=z.copy(), turn_on=z.copy())
     every = max(1, int(round(1.0 / (cfg.rate_hz * dt))))
     Ts = every * dt
     sig = np.empty(6)
@@ -77,13 +77,13 @@ def imu_params(cfg: ImuConfig | None, dt: float) -> ImuParams:
             phi[3 * j + a] = p
             sb[3 * j + a] = s
             on[3 * j + a] = b0
-    return ImuParams(every, sig, phi, sb, on)
+    return ImuParams(every=every, sigma=sig, phi=phi, sigma_b=sb, turn_on=on)
 
 
 def imu_state(ip: ImuParams, rng: np.random.Generator) -> ImuState:
     """The state at turn-on: biases drawn from (I3) with ``rng`` (the IMU's own generator)."""
     bias = ip.turn_on * rng.standard_normal(6) if np.any(ip.turn_on > 0) else np.zeros(6)
-    return ImuState(bias, np.full(6, np.nan), np.zeros(3), np.zeros(5))
+    return ImuState(bias=bias, y=np.full(6, np.nan), f=np.zeros(3), f5=np.zeros(5))
 
 
 @kernel

@@ -84,9 +84,10 @@ def real_params(sc, vehicle, dt: float) -> RealParams:
     mp = motor_params(vehicle)
     tm = sc.telemetry
     cur_sigma = getattr(tm, "current_noise_A", None)
-    return RealParams(imu_cfg is not None or ep.kind != E.KIND_IDEAL, ep, imu_cfg is not None, imu_params(imu_cfg, dt),
-                      FixParams(every, delay, sig, att), mp, bool(tm.enabled) and mp.on,
-                      float(cur_sigma) if cur_sigma is not None else 0.0)
+    return RealParams(on=imu_cfg is not None or ep.kind != E.KIND_IDEAL, est=ep, imu_on=imu_cfg is not None,
+                      imu=imu_params(imu_cfg, dt), fix=FixParams(every=every, delay=delay, sigma=sig, attitude=att),
+                      motor=mp, current_on=bool(tm.enabled) and mp.on,
+                      current_sigma=float(cur_sigma) if cur_sigma is not None else 0.0)
 
 
 def _check_fix_gains(cfg, T: float) -> None:
@@ -109,9 +110,9 @@ def real_state(rp: RealParams, sc, x0: np.ndarray, seed: int, n: int, telem_dela
     wind, noise and telemetry streams 0-2 are untouched)."""
     gens = [np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(j,)))) for j in (3, 4, 5)]
     est_cfg = getattr(sc, "estimator", None)
-    return RealState(gens[0], gens[1], gens[2], imu_state(rp.imu, gens[0]), E.init_state(x0, est_cfg),
-                     np.zeros((rp.fix.delay + 1, 19)), np.zeros((3, 3)), np.zeros((telem_delay + 1, n)),
-                     np.zeros(n), np.zeros(n))
+    return RealState(rng_imu=gens[0], rng_fix=gens[1], rng_cur=gens[2], imu=imu_state(rp.imu, gens[0]),
+                     est=E.init_state(x0, est_cfg), fix_buf=np.zeros((rp.fix.delay + 1, 19)), Rt=np.zeros((3, 3)),
+                     cur_buf=np.zeros((telem_delay + 1, n)), cur=np.zeros(n), u_esc=np.zeros(n))
 
 
 @kernel

@@ -109,14 +109,15 @@ class ControllerOutput(NamedTuple):
 
 
 def new_measured(n: int) -> Measured:
-    return Measured(np.zeros(12), np.full(n, np.nan), np.zeros(n), np.full(3, np.nan), np.full(3, np.nan),
-                    np.full(n, np.nan))
+    return Measured(x=np.zeros(12), rotor_rpm=np.full(n, np.nan), u_last=np.zeros(n), gyro=np.full(3, np.nan),
+                    accel=np.full(3, np.nan), current=np.full(n, np.nan))
 
 
 def new_report(n: int) -> Report:
-    return Report(np.ones(n), np.zeros(1, np.int64), np.array([1.0, 0.0]), np.zeros(1, np.int64), np.ones(n),
-                  np.full(1, -1, np.int64))
+    return Report(w=np.ones(n), mode=np.zeros(1, np.int64), axis=np.array([1.0, 0.0]), version=np.zeros(1, np.int64),
+                  w_hat=np.ones(n), design=np.full(1, -1, np.int64))
 
 
 def new_controller_output() -> ControllerOutput:
-    return ControllerOutput(np.zeros(4), np.ones(4), np.zeros(2), np.zeros(3), np.zeros(5))
+    return ControllerOutput(wrench=np.zeros(4), priority=np.ones(4), zeta=np.zeros(2), att_d=np.zeros(3),
+                            diag=np.zeros(5))

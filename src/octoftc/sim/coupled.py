@@ -93,7 +93,8 @@ def coupled_stability(sc, *, simulator, n_steps: int = FLOQUET_STEPS, newton: in
 
     start = Simulator(sc).context  # the hover start (x0) and zero integrals
     z = np.r_[start.ls.x[list(_Z_STATE)], start.cs.xi]
-    diverged = CoupledStability(np.full(len(z), np.inf + 0j), math.inf, math.inf, True)
+    diverged = CoupledStability(multipliers=np.full(len(z), np.inf + 0j), growth_rate=math.inf, residual=math.inf,
+                                diverged=True)
     J = None
     res = math.inf
     for it in range(newton + 1):
@@ -118,7 +119,7 @@ def coupled_stability(sc, *, simulator, n_steps: int = FLOQUET_STEPS, newton: in
             break
     mu = np.linalg.eigvals(J)
     rate = math.log(float(np.max(np.abs(mu)))) / (n_steps * sc.dt_s)
-    return CoupledStability(mu, rate, res, False)
+    return CoupledStability(multipliers=mu, growth_rate=rate, residual=res, diverged=False)
 
 
 def _turned_back(x, xi, alpha, p0):

@@ -174,7 +174,7 @@ def fault_params(sc: Scenario, n: int) -> L.FaultParams:
     for ev in f.events:
         i = ev.rotor - 1
         onset[i], w_final[i], ramp[i], kind[i] = ev.onset_s, ev.effectiveness, ev.ramp_s, L.FAULT_KINDS.index(ev.kind)
-    return L.FaultParams(onset, w_final, ramp, kind)
+    return L.FaultParams(onset_s=onset, w_final=w_final, ramp_s=ramp, kind=kind)
 
 
 @dataclass
@@ -243,16 +243,16 @@ def design_table(sc: Scenario, veh: Vehicle, modules, cp, ap):
     for k in _RUN_FIELDS:
         d.pop(k, None)
     key = options_key({"scenario": d, "vehicle": repr(veh_d), "select": select, "follow": [follow_c, follow_a]})
-    ctx = DesignContext(veh_d, effectiveness_matrix(veh_d, sc.geometry), float(sc.dt_s),
-                        lambda cfg, w: position_scale_of(sc, cfg, w))
+    ctx = DesignContext(vehicle=veh_d, B=effectiveness_matrix(veh_d, sc.geometry), dt=float(sc.dt_s),
+                        position_scale=lambda cfg, w: position_scale_of(sc, cfg, w))
     return DesignTable(key, n, select, ctx, controller=(cm, sc.controller) if follow_c else None,
                        allocation=(am, sc.allocation) if follow_a else None)
 
 
 def _reconfig_params(table, n: int) -> L.ReconfigParams:
     if table is None:
-        return L.ReconfigParams(False, np.zeros(1, np.int64), np.full(1, -1, np.int64))
-    return L.ReconfigParams(True, np.zeros(2 ** n, np.int64), np.full(2 ** n, -1, np.int64))
+        return L.ReconfigParams(enabled=False, known=np.zeros(1, np.int64), mode=np.full(1, -1, np.int64))
+    return L.ReconfigParams(enabled=True, known=np.zeros(2 ** n, np.int64), mode=np.full(2 ** n, -1, np.int64))
 
 
 def foreknowledge(sc: Scenario, start: str) -> tuple:
@@ -276,7 +276,8 @@ def prepare(sc: Scenario) -> Prepared:
     P = plant_params(veh, sc.geometry)
     B = np.asarray(P.B)
     tr = sc.trajectory
-    T = TrajParams(tr.omega_radps, tr.z_des_m, tr.climb_s, tr.ramp_s, tr.amplitude_m, math.radians(tr.psi_d_deg))
+    T = TrajParams(omega_d=tr.omega_radps, z_des=tr.z_des_m, climb_s=tr.climb_s, ramp_s=tr.ramp_s,
+                   amplitude_m=tr.amplitude_m, psi_d=math.radians(tr.psi_d_deg))
     F = fault_params(sc, n)
     cm = kind_module("controller", sc.controller.kind)
     fm = kind_module("fdi", sc.fdi.kind)
@@ -290,7 +291,7 @@ def prepare(sc: Scenario) -> Prepared:
     tm = sc.telemetry
     every = max(1, int(round(1.0 / (tm.rate_hz * sc.dt_s))))
     delay = int(round(tm.delay_s / (every * sc.dt_s)))
-    telem = L.TelemetryParams(bool(tm.enabled), float(tm.noise_rpm), every, delay)
+    telem = L.TelemetryParams(enabled=bool(tm.enabled), sigma_rpm=float(tm.noise_rpm), every=every, delay=delay)
     spec = dryden_preset(sc.wind.preset, altitude_m=sc.wind.altitude_m, airspeed_mps=sc.wind.airspeed_mps)
     D = _discretize(spec, sc.dt_s)
     sig = noise_sigma(sc.noise.variance) if sc.noise.enabled else np.zeros(12)
@@ -385,8 +386,8 @@ def _measured_at_hover(prep: Prepared):
 
 def _context(prep: Prepared, seed: int) -> L.Context:
     cm, fm, am = prep.modules
-    return L.Context(prep.lp, _new_state(prep, seed), prep.cp, cm.init_state(prep.cp), prep.fp,
-                     fm.init_state(prep.fp), prep.ap, am.init_state(prep.ap))
+    return L.Context(lp=prep.lp, ls=_new_state(prep, seed), cp=prep.cp, cs=cm.init_state(prep.cp), fp=prep.fp,
+                     fs=fm.init_state(prep.fp), ap=prep.ap, as_=am.init_state(prep.ap))
 
 
 def context_lists(contexts):
@@ -395,15 +396,17 @@ def context_lists(contexts):
     built by cached kernels, :func:`~octoftc.sim.loop.record_list`) in a one-item typed List
     (:func:`~octoftc.sim.loop.lists_handle`). The caller keeps ``contexts`` alive as long as the
     lists; plain lists without the JIT."""
+    # field by field, by name: ContextLists has one list per field of Context
+    columns = {f: [getattr(c, f) for c in contexts] for f in L.ContextLists._fields}
     if JIT_DISABLED:
-        return [L.ContextLists(*(list(rs) for rs in zip(*contexts)))]
-    lists = []
-    for rs in zip(*contexts):
+        return [L.ContextLists(**columns)]
+    lists = {}
+    for f, rs in columns.items():
         lst = L.record_list(rs[0])
         for r in rs[1:]:
             L.record_list_append(lst, r)
-        lists.append(lst)
-    return L.lists_handle(L.ContextLists(*lists))
+        lists[f] = lst
+    return L.lists_handle(L.ContextLists(**lists))
 
 
 @dataclass

@@ -163,13 +163,14 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
     gains = np.vstack([pick("K_rate"), pick("K_att"), pick("K_pos_p"), pick("K_pos_d"),
                        np.asarray(config.rate_max_dps, float) * math.pi / 180.0,
                        np.asarray(vehicle.inertia_kgm2, float)])
-    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), float(vehicle.motor_time_constant_s), wn,
-                  float(config.filter_zeta), float(config.yaw_weight), math.radians(config.tilt_max_deg),
-                  np.ascontiguousarray(gains), B)
+    return Params(mass=float(vehicle.mass_kg), g=float(vehicle.gravity_mps2),
+                  motor_tau=float(vehicle.motor_time_constant_s), wn=wn, zeta=float(config.filter_zeta),
+                  yaw_w=float(config.yaw_weight), tilt_max=math.radians(config.tilt_max_deg),
+                  gains=np.ascontiguousarray(gains), B=B)
 
 
 def init_state(params: Params) -> State:
-    return State(np.zeros((3, params.B.shape[1])), np.zeros((10, 4)))
+    return State(U=np.zeros((3, params.B.shape[1])), z=np.zeros((10, 4)))
 
 
 @kernel

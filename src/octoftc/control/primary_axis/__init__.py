@@ -252,9 +252,9 @@ def _table(config: Config, vehicle: Vehicle, slots: list, fixed: int, size: int 
         for f in SET_FIELDS:
             arr[f][j] = d[f]
         ready[j] = 1
-    return Params(float(vehicle.mass_kg), float(vehicle.gravity_mps2), float(config.int_max_m_s),
-                  float(vehicle.gravity_mps2 * math.tan(math.radians(config.tilt_cmd_max_deg))),
-                  -math.cos(math.radians(config.axis_error_max_deg)), int(fixed), ready, **arr)
+    return Params(mass=float(vehicle.mass_kg), g=float(vehicle.gravity_mps2), int_max=float(config.int_max_m_s),
+                  a_h_max=float(vehicle.gravity_mps2 * math.tan(math.radians(config.tilt_cmd_max_deg))),
+                  nu_z_max=-math.cos(math.radians(config.axis_error_max_deg)), fixed=int(fixed), ready=ready, **arr)
 
 
 def in_flight_table(config: Config, vehicle: Vehicle) -> Params:
@@ -466,7 +466,7 @@ def _check_set(w: np.ndarray, vehicle: Vehicle) -> np.ndarray:
 
 
 def init_state(params: Params) -> State:
-    return State(np.zeros(3), np.zeros(5), np.zeros(3), np.zeros((3, 3)))
+    return State(xi=np.zeros(3), e=np.zeros(5), nd=np.zeros(3), R=np.zeros((3, 3)))
 
 
 @inline_kernel

@@ -286,7 +286,7 @@ def lqr_about(vehicle: Vehicle, w, hover: RelaxedHover, Q=None, R=None, geometry
     Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01][:ns]) if Q is None else Q
     R = 25.0 * np.eye(m) if R is None else R
     K, S, poles = _lqr(A, B, Q, R, w)
-    return PrimaryAxisDesign(K, A, B, poles, S, E, hover)
+    return PrimaryAxisDesign(K=K, A=A, B=B, poles=poles, S=S, E=E, hover=hover)
 
 
 def _lqr(A, B, Q, R, w):
@@ -426,4 +426,4 @@ def thrust_input_lqr(vehicle: Vehicle, effectiveness, Q=None, R=None, hover: Rel
     Q = np.diag([1.0, 1.0, 400.0, 400.0, 0.01, 4.0, 4.0, 1.0]) if Q is None else Q
     R = np.array([[0.04]]) if R is None else R
     K, S, poles = _lqr(A, B, Q, R, w)
-    return PrimaryAxisDesign(K, A, B, poles, S, np.zeros((2, 0)), hover, col)
+    return PrimaryAxisDesign(K=K, A=A, B=B, poles=poles, S=S, E=np.zeros((2, 0)), hover=hover, col=col)

@@ -149,7 +149,7 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
         params = build_for(cfg, vehicle, dt, B, w)
     state = init_state(params)
     n = vehicle.n_rotors
-    meas = Measured(np.zeros(12), np.full(n, np.nan), np.zeros(n))
+    meas = Measured(x=np.zeros(12), rotor_rpm=np.full(n, np.nan), u_last=np.zeros(n))
     report = new_report(n)
     report.w[:] = w
     out = new_controller_output()
@@ -174,7 +174,7 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
         gust = simulate_dryden(dryden_preset(wind), duration_s, dt, np.random.default_rng(ss_wind))[1]
     noise = rng.normal(0.0, math.sqrt(noise_var), size=(min(n_steps, 200_000), N_STATES)) if noise_var > 0 \
         else np.zeros((1, N_STATES))
-    traj = TrajParams(0.1, -10.0, 10.0, 2.0, 1.0)
+    traj = TrajParams(omega_d=0.1, z_des=-10.0, climb_s=10.0, ramp_s=2.0, amplitude_m=1.0)
     x = np.zeros(N_STATES)
     if start == "equilibrium":
         from ...plant.equilibria import equilibrium_state
@@ -200,8 +200,8 @@ def simulate(vehicle: Vehicle, effectiveness, config: Config | None = None, dura
     tilt = np.degrees(np.arccos(np.clip(np.cos(log_x[:, 0]) * np.cos(log_x[:, 1]), -1, 1)))
     perr = np.linalg.norm(log_x[:, 9:12] - log_ref, axis=1)
     failed = math.nan if steps == n_steps else steps * dt
-    return HarnessResult(log_t, log_x, log_ref, log_u, tilt, perr, failed,
-                         n_clip / max(1, steps * int(np.sum(w > 0))))
+    return HarnessResult(t=log_t, x=log_x, ref=log_ref, u=log_u, tilt_deg=tilt, pos_err_m=perr, failed_at_s=failed,
+                         clip_fraction=n_clip / max(1, steps * int(np.sum(w > 0))))
 
 
 _HOVERS: dict = {}

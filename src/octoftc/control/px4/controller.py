@@ -271,11 +271,11 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
         gains["k_rate_p"], gains["k_rate_i"], gains["k_rate_d"], gains["int_lim"], gains["unit"],
     ]).astype(float)
     return Params(
-        float(vehicle.mass_kg), float(vehicle.gravity_mps2),
-        float(c.MPC_XY_VEL_MAX), float(c.MPC_Z_VEL_MAX_UP), float(c.MPC_Z_VEL_MAX_DN),
-        c.MPC_TILTMAX_AIR * DEG, c.MPC_THR_MIN * t_full, c.MPC_THR_MAX * t_full,
-        2.0 * math.pi * c.MPC_VELD_LP, float(c.MC_YAW_WEIGHT), wn, float(c.sat_tol),
-        np.ascontiguousarray(gains), B,
+        mass=float(vehicle.mass_kg), g=float(vehicle.gravity_mps2),
+        vel_max_xy=float(c.MPC_XY_VEL_MAX), vel_up=float(c.MPC_Z_VEL_MAX_UP), vel_dn=float(c.MPC_Z_VEL_MAX_DN),
+        tilt_max=c.MPC_TILTMAX_AIR * DEG, thr_min=c.MPC_THR_MIN * t_full, thr_max=c.MPC_THR_MAX * t_full,
+        veld_wc=2.0 * math.pi * c.MPC_VELD_LP, yaw_w=float(c.MC_YAW_WEIGHT), dgyro_wn=wn, sat_tol=float(c.sat_tol),
+        gains=np.ascontiguousarray(gains), B=B,
     )
 
 
