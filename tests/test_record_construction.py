@@ -34,12 +34,8 @@ PACKAGE = "octoftc"
 
 #: (file relative to src/octoftc, record class, enclosing function or "*" for any) -> number of
 #: positional sites it allows. Keep each entry commented with who converts it and when.
-#: (sim/loop.py builds no record; engine.py's one LoopState is built by keyword already.)
-ALLOWED: dict[tuple[str, str, str], int] = {
-    # issue 24: converted after the scaffold merge (LoopParams and LoopState are being reshaped
-    # with the stage loop; the 18-argument `L.LoopParams(P, T, F, ...)` in `prepare`)
-    ("sim/engine.py", "LoopParams", "prepare"): 1,
-}
+#: None today: every record of the package is built by keyword.
+ALLOWED: dict[tuple[str, str, str], int] = {}
 
 
 @dataclass(frozen=True)
