@@ -281,3 +281,16 @@ def test_vehicle_table_loads_like_its_file(storm8):
     from dataclasses import asdict
 
     assert load_vehicle(asdict(storm8)) == storm8
+
+
+def test_a_folder_named_like_a_preset_does_not_shadow_it(tmp_path, monkeypatch):
+    """A run's output folder ``hexa-real`` in the working directory made ``vehicle = "hexa-real"``
+    fail with "vehicle file 'hexa-real' does not exist"; a folder is never a vehicle file."""
+    from octoftc.plant.vehicle import _load_vehicle
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "hexa-real").mkdir()
+    (tmp_path / "nothing").mkdir()
+    assert _load_vehicle("hexa-real").n_rotors == 6
+    with pytest.raises(ConfigError, match="unknown vehicle preset 'nothing'"):
+        _load_vehicle("nothing")

@@ -254,10 +254,10 @@ def _load_vehicle(name_or_path: str | Path) -> Vehicle:
     """
     p = Path(str(name_or_path))
     try:
-        exists = p.exists()
+        is_file = p.is_file()  # a folder named like a preset (an output folder "hexa-real") is not a vehicle file
     except OSError:  # e.g. a name longer than the file system allows
-        exists = False
-    if p.suffix == ".toml" or exists or "/" in str(name_or_path):
+        is_file = False
+    if p.suffix == ".toml" or is_file or "/" in str(name_or_path):
         text = read_text_file(p, "vehicle file", field="vehicle")
         source = f"vehicle file '{p}'"
     else:
