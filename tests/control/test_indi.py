@@ -7,12 +7,10 @@ import pytest
 from baseline_scenarios import fly as _fly
 from baseline_scenarios import hover
 from baseline_scenarios import position_error as _position_error
-from octoftc.allocation import seqdesat, wls
-from octoftc.control import indi, px4
+from octoftc.control import indi
 from octoftc.plant.geometry import effectiveness_matrix
 from octoftc.plant.vehicle import load_vehicle
 from octoftc.sim.contracts import REF_SIZE, new_controller_output, new_measured, new_report
-from octoftc.sim.engine import Simulator
 
 
 def test_one_step_achieves_the_commanded_angular_acceleration():
@@ -115,17 +113,3 @@ def test_actuator_state_from_esc_telemetry_when_available():
     assert s.u_act[2] == 5000.0**2
     np.testing.assert_array_equal(np.delete(s.u_act, 2), 1.0e7)
 
-
-def test_reset_kernels_restore_the_initial_state():
-    for kind, ctrl, alloc in (("px4", px4, seqdesat), ("indi", indi, wls)):
-        sim = Simulator(hover(kind, 0.2, noise=False, wind_step=[1.0, 0.0, 0.0], gust_step=[1.0, 0.0, 0.0],
-                              onset_s=0.05))
-        sim.advance(200)
-        c = sim.context
-        assert c.as_.n_recompute[0] > 0  # the flight changed the state
-        ctrl.reset(c.cp, c.cs)
-        alloc.reset(c.ap, c.as_)
-        fresh_c = ctrl.init_state(c.cp)
-        for a, b in zip(c.cs, fresh_c):
-            np.testing.assert_array_equal(a, b)
-        assert c.as_.n_recompute[0] == 0 and np.all(c.as_.allocated == 0)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from octoftc.control.primary_axis import Config, build, build_for, init_state, reset, step
+from octoftc.control.primary_axis import Config, build, build_for, init_state, step
 from octoftc.control.primary_axis.design import (controllability_rank, moment_directions,
                                                  primary_axis_lqr)
 from octoftc.control.primary_axis.harness import simulate
@@ -138,9 +138,6 @@ def test_step_at_the_equilibrium_demands_the_trim_wrench(storm8):
 
     u = weighted_pinv(effectiveness_matrix(storm8)[:3], CASE4) @ out.wrench[:3]
     assert np.allclose(np.sqrt(np.maximum(u, 0)), h.rotor_speed_rpm, rtol=1e-6, atol=1e-3)
-    st.xi[:] = 1.0
-    reset(P, st)
-    assert np.all(st.xi == 0)
 
 
 @pytest.mark.parametrize("jr", [1e-4, 2e-4])

@@ -340,22 +340,3 @@ print(json.dumps({"w_hat": out[0][-1].tolist(), "w": out[1][-1].tolist(), "v": i
     assert outs[0]["w"][2] == 0.0
     np.testing.assert_allclose(outs[0]["w_hat"], outs[1]["w_hat"], atol=1e-9)
 
-
-@pytest.mark.parametrize("kind", list(DETECTORS))
-def test_reset_restores_the_initial_state(kind):
-    res = _flight(2, 0.0, wind="paper-indoor", seed=6, duration=2.0)
-    rp = replay(kind, detector_config(kind), res, TelemetryConfig(kind="motor"))
-    mod = detector_module(kind)
-    params = mod.build(detector_config(kind), res.vehicle, res.scenario.dt_s, np.asarray(plant_params(res.vehicle).B))
-    fresh = mod.init_state(params)
-    mod.reset(params, rp.state)
-
-    def leaves(s):
-        for v in s:
-            if isinstance(v, tuple):
-                yield from leaves(v)
-            else:
-                yield v
-
-    for a, b in zip(leaves(rp.state), leaves(fresh)):
-        np.testing.assert_array_equal(a, b)

@@ -14,7 +14,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from pydantic import Field
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 from ..scenarios.stage_config import StageConfig
 from .matrices import allocation_matrix_kernel
 
@@ -66,14 +66,6 @@ def init_state(params: Params) -> State:
     n = params.B.shape[1]
     return State(A=np.zeros((n, 6)), A_minus=np.zeros((n, n, 6)), have_minus=np.zeros(n, np.int64),
                  version_seen=np.full(1, -1, np.int64), d=np.zeros(6), n_updates=np.zeros(1, np.int64))
-
-
-@kernel
-def reset(params, state):
-    state.A[:, :] = 0.0
-    state.have_minus[:] = 0
-    state.version_seen[0] = -1
-    state.n_updates[0] = 0
 
 
 @inline_kernel

@@ -45,6 +45,8 @@ from pydantic import Field
 
 from .._numba import kernel
 from ..errors import ShapeError
+from ..plant.dynamics import allocated_wrench
+from .matrices import PINV_RCOND, weighted_pinv_kernel
 
 #: Wrench rows and PX4's axis priority for the Gram-Schmidt axis drop.
 ROWS = ("F_z", "L", "M", "N")
@@ -72,35 +74,21 @@ class Params(NamedTuple):
     yaw_headroom: float
 
 
-# Rows of State.fv (vectors) and entries of State.iv (counters).
-FV_KEPT, FV_C, FV_V, FV_HI = range(4)
-IV_VERSION, IV_RECOMPUTE = range(2)
-
-
 class State(NamedTuple):
-    """mix (n, 4): normalised mix (u = mix @ (scale * wrench)); allocated (4,): B W_rep u of
-    the last step; iv (2,) int64: version seen (-1 = never), number of mix recomputations;
-    fv (4, max(n, 4)): kept-axis flags (1.0 = independently achievable), normalised demand,
-    scratch; W (12, max(n, 8)): scratch of the recomputation (E, orthonormal rows, Gram
-    matrix). Few arrays on purpose: each costs a reference-count update per call."""
+    """The allocator's memory (each array owned by the kernel and updated in place)."""
 
-    mix: np.ndarray
-    allocated: np.ndarray
-    iv: np.ndarray
-    fv: np.ndarray
-    W: np.ndarray
-
-    @property
-    def kept(self):
-        return self.fv[FV_KEPT, :4]
-
-    @property
-    def n_recompute(self):
-        return self.iv[IV_RECOMPUTE:IV_RECOMPUTE + 1]
-
-    @property
-    def version_seen(self):
-        return self.iv[IV_VERSION:IV_VERSION + 1]
+    mix: np.ndarray  # (n, 4) normalised mix: u = mix @ (scale * wrench)
+    allocated: np.ndarray  # (4,) N, N m: B W_rep u of the last step
+    version_seen: np.ndarray  # (1,) int64: the report version the mix was made for (-1 = never)
+    n_recompute: np.ndarray  # (1,) int64: mix recomputations
+    kept: np.ndarray  # (4,) 1.0 = the axis is independently achievable (PX4 PR #28589)
+    c: np.ndarray  # (4,) rpm^2: normalised demand, scale * wrench
+    v: np.ndarray  # (n,) scratch: the mix column being desaturated along
+    hi: np.ndarray  # (n,) rpm^2: per-rotor upper bound (0 for rotors reported failed)
+    E: np.ndarray  # (4, n) scratch of the recomputation: B diag(w)
+    Q: np.ndarray  # (4, n) scratch: the kept rows, orthonormalised
+    Bk: np.ndarray  # (4, n) scratch: the kept rows of B
+    idx: np.ndarray  # (4,) int64 scratch: which rows are kept
 
 
 def _healthy_scale(B: np.ndarray) -> np.ndarray:
@@ -124,19 +112,10 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
 
 def init_state(params: Params) -> State:
     n = params.B.shape[1]
-    iv = np.zeros(2, np.int64)
-    iv[IV_VERSION] = -1
-    fv = np.zeros((4, max(n, 4)))
-    fv[FV_KEPT, :4] = 1.0
-    return State(mix=np.zeros((n, 4)), allocated=np.zeros(4), iv=iv, fv=fv, W=np.zeros((12, max(n, 8))))
-
-
-@kernel
-def reset(params, state):
-    state.iv[IV_VERSION] = -1
-    state.iv[IV_RECOMPUTE] = 0
-    for i in range(4):
-        state.allocated[i] = 0.0
+    return State(mix=np.zeros((n, 4)), allocated=np.zeros(4), version_seen=np.full(1, -1, np.int64),
+                 n_recompute=np.zeros(1, np.int64), kept=np.ones(4), c=np.zeros(4), v=np.zeros(n), hi=np.zeros(n),
+                 E=np.zeros((4, n)), Q=np.zeros((4, n)), Bk=np.zeros((4, n)),
+                 idx=np.zeros(4, np.int64))
 
 
 @kernel
@@ -145,9 +124,9 @@ def update_mix(params, state, w):
     normalisation with the healthy scale, small entries zeroed."""
     B = params.B
     n = B.shape[1]
-    E = state.W[0:4]
-    Q = state.W[4:8]
-    kept = state.fv[FV_KEPT]
+    E = state.E
+    Q = state.Q
+    kept = state.kept
     nk = 0
     for r in range(4):
         # unit row, orthogonalised against the kept rows (modified Gram-Schmidt, twice)
@@ -178,62 +157,31 @@ def update_mix(params, state, w):
             Q[nk, j] /= res
         kept[r] = 1.0
         nk += 1
-    # pseudo-inverse of the kept rows: M = E_k^T (E_k E_k^T)^-1 (full row rank by the rule),
-    # rows scaled to unit length first for conditioning
-    G = state.W[8:12]
-    for a in range(4):
-        for b in range(8):
-            G[a, b] = 0.0
-    idx = np.empty(4, np.int64)
-    sc = np.empty(4)
+    # pseudo-inverse of the kept rows, M = (B_k W)^+ (full row rank by the rule): the allocation
+    # kernel's weighted pseudo-inverse W B_k^T (B_k W^2 B_k^T)^+ (eq. 67)
+    Bk = state.Bk
+    idx = state.idx
     m = 0
     for r in range(4):
         if kept[r] > 0.0:
             idx[m] = r
-            s = 0.0
             for j in range(n):
-                s += E[r, j] * E[r, j]
-            sc[m] = 1.0 / math.sqrt(s)
+                Bk[m, j] = B[r, j]
             m += 1
-    for a in range(m):
-        for b in range(m):
-            s = 0.0
-            for j in range(n):
-                s += E[idx[a], j] * E[idx[b], j]
-            G[a, b] = s * sc[a] * sc[b]
-        G[a, 4 + a] = 1.0
-    # Gauss-Jordan with partial pivoting on [G | I]
-    for col in range(m):
-        piv = col
-        for r in range(col + 1, m):
-            if abs(G[r, col]) > abs(G[piv, col]):
-                piv = r
-        if piv != col:
-            for b in range(8):
-                tmp = G[col, b]
-                G[col, b] = G[piv, b]
-                G[piv, b] = tmp
-        p = G[col, col]
-        for b in range(8):
-            G[col, b] /= p
-        for r in range(m):
-            if r != col:
-                f = G[r, col]
-                if f != 0.0:
-                    for b in range(8):
-                        G[r, b] -= f * G[col, b]
     mix = state.mix
     for j in range(n):
         for r in range(4):
             mix[j, r] = 0.0
+    if m == 0:  # every axis dropped (no healthy rotor): the zero mix
+        state.n_recompute[0] += 1
+        return
+    M = weighted_pinv_kernel(Bk[:m], w, True, PINV_RCOND)
+    for j in range(n):
         for a in range(m):
-            s = 0.0
-            for b in range(m):
-                s += E[idx[b], j] * sc[b] * G[b, 4 + a]
-            # physical mix column idx[a] = s * sc[a]; normalised: divide by the scale
-            val = s * sc[a] / params.scale[idx[a]]
+            # normalised mix column idx[a]: the physical column divided by the scale
+            val = M[j, a] / params.scale[idx[a]]
             mix[j, idx[a]] = val if abs(val) >= params.small_entry else 0.0
-    state.iv[IV_RECOMPUTE] += 1
+    state.n_recompute[0] += 1
 
 
 @kernel
@@ -275,22 +223,22 @@ def _desaturate(mix, col, u, lo, hi, min_entry, increase_only, v):
 def step(params, state, report, cout, u_max, u_out, clip_count):
     """u = PX4 airmode-0 allocation of cout.wrench; returns the number of rotors whose
     command lay outside [0, u_max] before desaturation (each counted in clip_count)."""
-    if report.version[0] != state.iv[IV_VERSION]:
+    if report.version[0] != state.version_seen[0]:
         update_mix(params, state, report.w)
-        state.iv[IV_VERSION] = report.version[0]
+        state.version_seen[0] = report.version[0]
     B = params.B
     n = B.shape[1]
     mix = state.mix
-    c = state.fv[FV_C]
+    c = state.c
     # normalised demand: c = scale * wrench (PX4's normalised thrust/torque set-points)
     for r in range(4):
         c[r] = params.scale[r] * cout.wrench[r]
     # c carries units of rpm^2 and the normalised mix is dimensionless (entries O(1)), so
     # PX4's gain arithmetic and its 0.2 entry threshold apply unchanged
-    hi = state.fv[FV_HI]  # per-rotor upper bound (0 for rotors reported failed)
+    hi = state.hi  # per-rotor upper bound (0 for rotors reported failed)
     for i in range(n):
         hi[i] = u_max if report.w[i] > 0.0 else 0.0
-    v = state.fv[FV_V]
+    v = state.v
     for i in range(n):
         u_out[i] = mix[i, 0] * c[0] + mix[i, 1] * c[1] + mix[i, 2] * c[2]
     nclip = 0
@@ -306,11 +254,7 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             u_out[i] += mix[i, 3] * c[3]
             if report.w[i] <= 0.0 or u_out[i] < 0.0:
                 u_out[i] = 0.0
-        for r in range(4):
-            s = 0.0
-            for i in range(n):
-                s += B[r, i] * report.w[i] * u_out[i]
-            state.allocated[r] = s
+        allocated_wrench(B, report.w, u_out, state.allocated)
         return 0
     _desaturate(mix, 0, u_out, 0.0, hi, params.desat_min_entry, True, v)
     _desaturate(mix, 1, u_out, 0.0, hi, params.desat_min_entry, False, v)
@@ -331,9 +275,5 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             u_out[i] = 0.0
         elif u_out[i] > u_max:
             u_out[i] = u_max
-    for r in range(4):
-        s = 0.0
-        for i in range(n):
-            s += B[r, i] * report.w[i] * u_out[i]
-        state.allocated[r] = s
+    allocated_wrench(B, report.w, u_out, state.allocated)
     return nclip

@@ -26,7 +26,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from pydantic import Field
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 from ..scenarios.stage_config import StageConfig
 from ..sim.contracts import Report, new_report
 from . import pinv
@@ -111,12 +111,6 @@ NEEDS_DESIGN = False
 def init_state(params: Params) -> State:
     n = params.mask.shape[1]
     return State(joint=pinv.init_state(params.joint), rep=new_report(n), seen=np.full(1, -1, np.int64))
-
-
-@kernel
-def reset(params, state):
-    pinv.reset(params.joint, state.joint)
-    state.seen[0] = -1
 
 
 @inline_kernel

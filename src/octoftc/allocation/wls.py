@@ -36,6 +36,7 @@ from pydantic import Field
 
 from .._numba import kernel
 from ..errors import ShapeError
+from ..plant.dynamics import allocated_wrench
 
 
 class Config(StageConfig):
@@ -50,52 +51,34 @@ class Config(StageConfig):
 
 
 class Params(NamedTuple):
-    B: np.ndarray  # (4, n)
-    Dw: np.ndarray  # (2, 4): row 0 D = (1/m, 1/Ixx, 1/Iyy, 1/Izz), row 1 the priorities W_v
+    B: np.ndarray  # (4, n) per rpm^2
+    D: np.ndarray  # (4,) (1/m, 1/Ixx, 1/Iyy, 1/Izz) [1/kg, 1/(kg m^2)]
+    wv: np.ndarray  # (4,) the priorities W_v (thrust, roll, pitch, yaw)
     u_ref: float  # rpm^2
     sqrt_gamma: float
     W_u: float
     max_iter: int
 
-    @property
-    def D(self):
-        return self.Dw[0]
-
-    @property
-    def wv(self):
-        return self.Dw[1]
-
-
-# Rows of State.fv (length 4 + n), State.iv (length max(n, 3)) and State.GK.
-FV_B, FV_D, FV_X, FV_P, FV_HI, FV_NU = range(6)
-IV_WS, IV_FREE, IV_MISC = range(3)
-MISC_VERSION, MISC_RECOMPUTE, MISC_ITERS = range(3)
-
 
 class State(NamedTuple):
-    """GK (2, 4, n): G (accelerations per normalised rotor) and K^T (the unconstrained map);
-    AR (2, 4 + n, n): the LS matrix A and the QR work array; fv (6, 4 + n): b, d, x (the
-    normalised solution, warm start), p, upper bounds, nu; iv (3, max(n, 3)) int64: working
-    set (-1 lower, +1 upper, 0 free), free list, (version seen, recomputations, active-set
-    iterations of the last step); allocated (4,): B W_rep u of the last step."""
+    """The allocator's memory (each array owned by the kernel and updated in place)."""
 
-    GK: np.ndarray
-    AR: np.ndarray
-    fv: np.ndarray
-    iv: np.ndarray
-    allocated: np.ndarray
-
-    @property
-    def G(self):
-        return self.GK[0]
-
-    @property
-    def n_recompute(self):
-        return self.iv[IV_MISC, MISC_RECOMPUTE:MISC_RECOMPUTE + 1]
-
-    @property
-    def iters(self):
-        return self.iv[IV_MISC, MISC_ITERS:MISC_ITERS + 1]
+    G: np.ndarray  # (4, n): accelerations per normalised rotor, D B W_rep u_ref
+    Kt: np.ndarray  # (4, n): K^T, the unconstrained map
+    A: np.ndarray  # (4 + n, n): the least-squares matrix [sqrt(gamma) W_v G; W_u I]
+    R: np.ndarray  # (4 + n, n): the QR work array
+    b: np.ndarray  # (4 + n,) right-hand side
+    d: np.ndarray  # (4 + n,) residual / work vector
+    x: np.ndarray  # (n,) the normalised solution (warm start)
+    p: np.ndarray  # (n,) the step of the active-set iteration
+    hi: np.ndarray  # (n,) upper bounds (0 for rotors reported failed)
+    nu: np.ndarray  # (4,) the demand in accelerations, D wrench
+    ws: np.ndarray  # (n,) int64 working set: -1 lower, +1 upper, 0 free
+    free: np.ndarray  # (n,) int64 list of the free rotors
+    version_seen: np.ndarray  # (1,) int64: the report version G and K were made for (-1 = never)
+    n_recompute: np.ndarray  # (1,) int64: recomputations of G and K
+    iters: np.ndarray  # (1,) int64: active-set iterations of the last step
+    allocated: np.ndarray  # (4,) N, N m: B W_rep u of the last step
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -106,29 +89,18 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
         raise ShapeError(f"B must have shape (4, n), got {B.shape}")
     I = vehicle.inertia_kgm2
     D = np.array([1.0 / vehicle.mass_kg, 1.0 / I[0], 1.0 / I[1], 1.0 / I[2]])
-    Dw = np.ascontiguousarray(np.vstack([D, np.asarray(config.priorities, float)]))
-    return Params(B=B, Dw=Dw, u_ref=rotor_max_sq(vehicle, config.thrust_to_weight), sqrt_gamma=math.sqrt(config.gamma),
+    return Params(B=B, D=D, wv=np.ascontiguousarray(np.asarray(config.priorities, float)),
+                  u_ref=rotor_max_sq(vehicle, config.thrust_to_weight), sqrt_gamma=math.sqrt(config.gamma),
                   W_u=float(config.W_u), max_iter=int(config.max_iter))
 
 
 def init_state(params: Params) -> State:
     n = params.B.shape[1]
-    iv = np.zeros((3, max(n, 3)), np.int64)
-    iv[IV_MISC, MISC_VERSION] = -1
-    return State(GK=np.zeros((2, 4, n)), AR=np.zeros((2, 4 + n, n)), fv=np.zeros((6, 4 + n)), iv=iv,
-                 allocated=np.zeros(4))
-
-
-@kernel
-def reset(params, state):
-    state.iv[IV_MISC, MISC_VERSION] = -1
-    state.iv[IV_MISC, MISC_RECOMPUTE] = 0
-    state.iv[IV_MISC, MISC_ITERS] = 0
-    for i in range(params.B.shape[1]):
-        state.fv[FV_X, i] = 0.0
-        state.iv[IV_WS, i] = 0
-    for r in range(4):
-        state.allocated[r] = 0.0
+    i1 = lambda v: np.full(1, v, np.int64)  # noqa: E731
+    return State(G=np.zeros((4, n)), Kt=np.zeros((4, n)), A=np.zeros((4 + n, n)), R=np.zeros((4 + n, n)),
+                 b=np.zeros(4 + n), d=np.zeros(4 + n), x=np.zeros(n), p=np.zeros(n), hi=np.zeros(n), nu=np.zeros(4),
+                 ws=np.zeros(n, np.int64), free=np.zeros(n, np.int64), version_seen=i1(-1), n_recompute=i1(0),
+                 iters=i1(0), allocated=np.zeros(4))
 
 
 @kernel
@@ -179,8 +151,8 @@ def _ls_free(A, rhs, free, nf, R, d, p):
 def _fill_A(params, state, wv):
     """A = [sqrt(gamma) W_v G; W_u I]."""
     n = params.B.shape[1]
-    A = state.AR[0]
-    G = state.GK[0]
+    A = state.A
+    G = state.G
     for r in range(4):
         for j in range(n):
             A[r, j] = params.sqrt_gamma * wv[r] * G[r, j]
@@ -193,27 +165,27 @@ def _fill_A(params, state, wv):
 def update_effectiveness(params, state, w):
     """G = D B W_rep u_ref and the unconstrained map K (n x 4) for W_v = priorities."""
     n = params.B.shape[1]
-    G = state.GK[0]
-    Kt = state.GK[1]
-    D = params.Dw[0]
-    wv = params.Dw[1]
+    G = state.G
+    Kt = state.Kt
+    D = params.D
+    wv = params.wv
     for r in range(4):
         for j in range(n):
             G[r, j] = D[r] * params.B[r, j] * w[j] * params.u_ref
     _fill_A(params, state, wv)
-    free = state.iv[IV_FREE]
+    free = state.free
     for j in range(n):
         free[j] = j
-    b = state.fv[FV_B]
-    p = state.fv[FV_P]
+    b = state.b
+    p = state.p
     for k in range(4):
         for r in range(4 + n):
             b[r] = 0.0
         b[k] = params.sqrt_gamma * wv[k]
-        _ls_free(state.AR[0], b, free, n, state.AR[1], state.fv[FV_D], p)
+        _ls_free(state.A, b, free, n, state.R, state.d, p)
         for j in range(n):
             Kt[k, j] = p[j]
-    state.iv[IV_MISC, MISC_RECOMPUTE] += 1
+    state.n_recompute[0] += 1
 
 
 @kernel
@@ -221,22 +193,20 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
     """u = u_ref * WLS(cout.wrench); returns the number of healthy rotors at a bound whose
     unconstrained optimum lay outside it (each counted in clip_count)."""
     n = params.B.shape[1]
-    iv = state.iv
-    if report.version[0] != iv[IV_MISC, MISC_VERSION]:
+    if report.version[0] != state.version_seen[0]:
         update_effectiveness(params, state, report.w)
-        iv[IV_MISC, MISC_VERSION] = report.version[0]
-    D = params.Dw[0]
-    wvb = params.Dw[1]
-    G = state.GK[0]
-    Kt = state.GK[1]
-    fv = state.fv
-    nu = fv[FV_NU]
+        state.version_seen[0] = report.version[0]
+    D = params.D
+    wvb = params.wv
+    G = state.G
+    Kt = state.Kt
+    nu = state.nu
     for r in range(4):
         nu[r] = D[r] * cout.wrench[r]
-    hi = fv[FV_HI]
+    hi = state.hi
     for i in range(n):
         hi[i] = u_max / params.u_ref if report.w[i] > 0.0 else 0.0
-    x = fv[FV_X]
+    x = state.x
     same_w = True
     for r in range(4):
         if cout.priority[r] != 1.0:
@@ -252,10 +222,10 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             elif s < 0.0 or s > hi[i]:
                 feasible = False
     nclip = 0
-    iv[IV_MISC, MISC_ITERS] = 0
+    state.iters[0] = 0
     if not feasible:
-        A = state.AR[0]
-        b = fv[FV_B]
+        A = state.A
+        b = state.b
         for r in range(4):
             wr = params.sqrt_gamma * wvb[r] * cout.priority[r]
             for j in range(n):
@@ -265,8 +235,8 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             b[4 + i] = 0.0
             for j in range(n):
                 A[4 + i, j] = params.W_u if i == j else 0.0
-        ws = iv[IV_WS]
-        free = iv[IV_FREE]
+        ws = state.ws
+        free = state.free
         if not same_w:
             for i in range(n):
                 x[i] = 0.0
@@ -282,8 +252,8 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             if hi[i] <= 0.0:
                 x[i] = 0.0
                 ws[i] = -1
-        p = fv[FV_P]
-        d = fv[FV_D]
+        p = state.p
+        d = state.d
         m = 4 + n
         it = 0
         while it < params.max_iter:
@@ -300,7 +270,7 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
                 if ws[i] == 0:
                     free[nf] = i
                     nf += 1
-            _ls_free(A, d, free, nf, state.AR[1], d, p)  # d is rhs and work vector
+            _ls_free(A, d, free, nf, state.R, d, p)  # d is rhs and work vector
             # feasibility of x + p
             alpha = 1.0
             block = -1
@@ -348,7 +318,7 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
             if worst < 0:
                 break
             ws[worst] = 0
-        iv[IV_MISC, MISC_ITERS] = it
+        state.iters[0] = it
         for i in range(n):
             if report.w[i] > 0.0 and ws[i] != 0:
                 nclip += 1
@@ -360,9 +330,5 @@ def step(params, state, report, cout, u_max, u_out, clip_count):
         elif v > u_max:
             v = u_max
         u_out[i] = v
-    for r in range(4):
-        s = 0.0
-        for i in range(n):
-            s += params.B[r, i] * report.w[i] * u_out[i]
-        state.allocated[r] = s
+    allocated_wrench(params.B, report.w, u_out, state.allocated)
     return nclip

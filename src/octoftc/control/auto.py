@@ -29,7 +29,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from pydantic import Field
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 from ..allocation.modes import MODE_FULL, control_mode
 from ..scenarios.stage_config import StageConfig
 from . import primary_axis as _pa
@@ -125,12 +125,6 @@ def _level_full(vehicle, B, w) -> bool:
 
 def init_state(params: Params) -> State:
     return State(smc=_smc.init_state(params.smc), pa=_pa.init_state(params.pa))
-
-
-@kernel
-def reset(params, state):
-    _smc.reset(params.smc, state.smc)
-    _pa.reset(params.pa, state.pa)
 
 
 @inline_kernel

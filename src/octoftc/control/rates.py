@@ -26,7 +26,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from pydantic import Field
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 from ..scenarios.stage_config import StageConfig
 
 
@@ -71,13 +71,6 @@ def build(config: Config, vehicle, dt, B) -> Params:
 
 def init_state(params: Params) -> State:
     return State(np.array([params.hover_thrust_N, 0.0, 0.0, 0.0]))
-
-
-@kernel
-def reset(params, state):
-    state.setpoint[0] = params.hover_thrust_N
-    for i in range(1, 4):
-        state.setpoint[i] = 0.0
 
 
 @inline_kernel

@@ -16,7 +16,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from pydantic import Field, model_validator
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 from ..allocation.modes import MODE_FULL, MODE_ROLL_ONLY
 from ..plant.dynamics import dcm_body_from_earth
 from ..scenarios.stage_config import StageConfig
@@ -202,13 +202,6 @@ def init_state(params: Params) -> State:
     z = np.zeros
     return State(x_c=z(3), x_r=z(2), yaw_int=z(1), Rm=z((3, 3)), pos=z(3), vel=z(3), s_out=z(3), u_o=z(3), fm=z(3),
                  att=z(2), rates=z(2), att_d=z(2), s_in=z(2), vhat=z(2), dxr=z(2))
-
-
-@kernel
-def reset(params, state):
-    state.x_c[:] = 0.0
-    state.x_r[:] = 0.0
-    state.yaw_int[0] = 0.0
 
 
 @inline_kernel

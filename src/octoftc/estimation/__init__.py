@@ -3,7 +3,7 @@ and the detectors' common decision layer.
 
 Each detector module (:mod:`.kalman`, :mod:`.smo`, :mod:`.thrust_balance`) follows the FDI
 contract of :mod:`octoftc.sim.contracts` (``Config``, ``Params``, ``State``, ``build``,
-``init_state``, ``reset``, ``step``) and ends in :func:`octoftc.estimation.decision.decide`.
+``init_state``, ``step``) and ends in :func:`octoftc.estimation.decision.decide`.
 :mod:`.replay` runs a detector over a recorded flight. See docs/fdi.md.
 """
 

@@ -42,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 
 HEALTHY, PARTIAL, TOTAL = 0, 1, 2
 
@@ -122,17 +122,6 @@ def init_decision(dp: DecisionParams, n: int) -> DecisionState:
     z = np.zeros(n, np.int64)
     return DecisionState(status=z.copy(), c_on=z.copy(), c_total=z.copy(), c_off=z.copy(), w_mean=np.ones(n),
                          score=np.zeros(n), total_now=z.copy())
-
-
-@kernel
-def reset_decision(dp, ds):
-    ds.status[:] = 0
-    ds.c_on[:] = 0
-    ds.c_total[:] = 0
-    ds.c_off[:] = 0
-    ds.w_mean[:] = 1.0
-    ds.score[:] = 0.0
-    ds.total_now[:] = 0
 
 
 @inline_kernel

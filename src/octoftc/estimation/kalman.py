@@ -107,13 +107,12 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 from ..plant.dynamics import plant_params
-from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision,
-                       reset_decision)
+from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision)
 from .residual import (FrontParams, FrontState, TotalLossTestConfig, build_front, front_step, init_front,
-                       isolation_fits, joint_set_fit, joint_total_loss_fit, lag_input, reset_front, TotalLossParams,
-                       TotalLossState, build_total_loss, init_total_loss, reset_total_loss, total_loss_test,
+                       isolation_fits, joint_set_fit, joint_total_loss_fit, lag_input, TotalLossParams,
+                       TotalLossState, build_total_loss, init_total_loss, total_loss_test,
                        total_loss_variance)
 
 KIND = "kalman"
@@ -255,41 +254,6 @@ def init_state(params: Params) -> State:
                  var=np.zeros(4), tel_num=np.zeros(n), tel_den=np.zeros(n), ubuf=np.zeros((params.n_tel_delay + 1, n)),
                  k=np.zeros(1, np.int64), tl=init_total_loss(params.tl, n), since=np.zeros(1, np.int64),
                  jt=np.zeros(2, np.int64), jf=np.zeros(2, np.int64), cand=np.zeros(n, np.int64))
-
-
-@kernel
-def reset(params, state):
-    reset_front(params.front, state.front)
-    reset_decision(params.dec, state.dec)
-    n = state.w.shape[0]
-    state.w[:] = 1.0
-    for i in range(n):
-        for j in range(n):
-            state.P[i, j] = params.p0 if i == j else 0.0
-    state.e[:] = 0.0
-    state.Ph[:] = 0.0
-    state.H[:, :] = 0.0
-    state.delta[:] = 0.0
-    state.J[:] = 0.0
-    state.iso_count[:] = 0
-    state.tel_count[:] = 0
-    state.stat[:] = 0.0
-    state.bias[:] = 0.0
-    state.e_slow[:] = 0.0
-    state.J_slow[:] = 0.0
-    state.d_slow[:] = 0.0
-    state.var[:] = 0.0
-    state.tel_num[:] = 0.0
-    state.tel_den[:] = 0.0
-    state.ubuf[:, :] = 0.0
-    state.k[0] = 0
-    state.since[0] = 0
-    state.jt[:] = 0
-    state.jf[:] = 0
-    state.cand[:] = 0
-    for j in range(4):
-        state.r_inv2[j] = 1.0 / params.r2[j]
-    reset_total_loss(params.tl, state.tl)
 
 
 @inline_kernel

@@ -13,7 +13,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from pydantic import Field
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 from ..scenarios.stage_config import StageConfig
 
 _Unit = Field(ge=0.0, le=1.0)
@@ -70,11 +70,6 @@ def build(config: Config, vehicle, dt, B, faults=None) -> Params:
 
 def init_state(params: Params) -> State:
     return State(np.ones(params.w_final.shape[0]))
-
-
-@kernel
-def reset(params, state):
-    state.w[:] = 1.0
 
 
 @inline_kernel

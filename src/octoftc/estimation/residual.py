@@ -97,17 +97,6 @@ def init_total_loss(tp: TotalLossParams, n: int) -> TotalLossState:
 
 
 @inline_kernel
-def reset_total_loss(tp, ts):
-    for j in range(4):
-        ts.r_inv2_raw[j] = 1.0 / tp.r2_raw[j]
-    ts.e_raw[:] = 0.0
-    ts.var_raw[:] = 0.0
-    ts.d_raw[:] = 0.0
-    ts.J_raw[:] = 0.0
-    ts.count[:] = 0
-
-
-@inline_kernel
 def total_loss_variance(tp, ts, a_var):
     """Update the running variance of ``e_raw`` (while no rotor is being isolated)."""
     for j in range(4):
@@ -157,17 +146,6 @@ def init_front(fp: FrontParams) -> FrontState:
     n = fp.B.shape[1]
     return FrontState(x_prev=np.zeros(12), y=np.zeros(4), u_f=np.zeros(n), y_raw=np.zeros(4),
                       started=np.zeros(1, np.int64), om_hat=np.zeros(n), u_m=np.zeros(n))
-
-
-@kernel
-def reset_front(fp, fs):
-    fs.x_prev[:] = 0.0
-    fs.y[:] = 0.0
-    fs.u_f[:] = 0.0
-    fs.y_raw[:] = 0.0
-    fs.started[0] = 0
-    fs.om_hat[:] = 0.0
-    fs.u_m[:] = 0.0
 
 
 @inline_kernel

@@ -41,12 +41,11 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from .._numba import inline_kernel, kernel
+from .._numba import inline_kernel
 from ..plant.dynamics import plant_params
-from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision,
-                       reset_decision)
+from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision)
 from .residual import (TotalLossParams, TotalLossState, TotalLossTestConfig, build_total_loss, init_total_loss,
-                       isolation_fits, reset_total_loss, total_loss_test, total_loss_variance)
+                       isolation_fits, total_loss_test, total_loss_variance)
 
 KIND = "smo"
 
@@ -169,28 +168,6 @@ def init_state(params: Params) -> State:
                  iso_count=zi.copy(), active=zi.copy(), tel_count=zi.copy(), started=np.zeros(1, np.int64),
                  lock=np.zeros(2, np.int64), stat=np.zeros(2), dec=init_decision(params.dec, n), z_prev=z4(),
                  tl=init_total_loss(params.tl, n))
-
-
-@kernel
-def reset(params, state):
-    for a in (state.z_hat, state.nu, state.nu_eq, state.nu_slow, state.bias, state.var, state.f0, state.e):
-        a[:] = 0.0
-    for j in range(4):
-        state.r_inv2[j] = 1.0 / params.r2[j]
-    state.w[:] = 1.0
-    state.delta[:] = 0.0
-    state.J[:] = 0.0
-    state.d_slow[:] = 0.0
-    state.J_slow[:] = 0.0
-    state.iso_count[:] = 0
-    state.active[:] = 0
-    state.tel_count[:] = 0
-    state.started[0] = 0
-    state.lock[:] = 0
-    state.stat[:] = 0.0
-    state.z_prev[:] = 0.0
-    reset_total_loss(params.tl, state.tl)
-    reset_decision(params.dec, state.dec)
 
 
 @inline_kernel

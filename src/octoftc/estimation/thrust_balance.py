@@ -29,8 +29,7 @@ import numpy as np
 from pydantic import ConfigDict, Field
 
 from .._numba import kernel
-from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision,
-                       reset_decision)
+from .decision import (DecisionConfig, DecisionParams, DecisionState, build_decision, decide, init_decision)
 
 KIND = "thrust-balance"
 
@@ -87,20 +86,6 @@ def init_state(params: Params) -> State:
     return State(out_f=np.zeros(n), ratio=np.ones(n), ubuf=np.zeros((params.n_delay + 1, n)), k=np.zeros(1, np.int64),
                  balanced=np.ones(1, np.int64), lost=np.zeros(1, np.int64), w=np.ones(n), stat=np.array([1.0, 1.0]),
                  dec=init_decision(params.dec, n))
-
-
-@kernel
-def reset(params, state):
-    state.out_f[:] = 0.0
-    state.ratio[:] = 1.0
-    state.ubuf[:, :] = 0.0
-    state.k[0] = 0
-    state.balanced[0] = 1
-    state.lost[0] = 0
-    state.w[:] = 1.0
-    state.stat[0] = 1.0
-    state.stat[1] = 1.0
-    reset_decision(params.dec, state.dec)
 
 
 @kernel

@@ -85,30 +85,40 @@ def dcm_body_from_earth(phi, theta, psi, R):
 
 
 @kernel
-def rotor_forces(u, w_eff, P, f5):
-    """Rotor wrench and residual speed over one step: f5 = (F_z, L, M, N, Omega_r).
-
-    (F_z, L, M, N) = B_Omega W u (eq. 7, 28) [N, N m]; Omega_r = sum_i spin_i Omega_i (eq. 8)
-    [rad/s]. Constant while the input is held, so RK4 computes it once per step.
-    """
-    B = P.B
+def allocated_wrench(B, w, u, out):
+    """out[0:4] = (F_z, L, M, N) = B diag(w) u [N, N m] (eq. 7, 28): the wrench of rotor inputs
+    u [rpm^2] with effectiveness w. The one place this product is formed: the plant (true w),
+    the log's allocated wrench and the allocators' ``allocated`` (reported w) and PX4's
+    saturation flags all call it, so they agree to the bit."""
     Fz = 0.0
     Lm = 0.0
     Mm = 0.0
     Nm = 0.0
-    om_r = 0.0
     for i in range(u.shape[0]):
-        wu = w_eff[i] * u[i]
+        wu = w[i] * u[i]
         Fz += B[0, i] * wu
         Lm += B[1, i] * wu
         Mm += B[2, i] * wu
         Nm += B[3, i] * wu
+    out[0] = Fz
+    out[1] = Lm
+    out[2] = Mm
+    out[3] = Nm
+
+
+@kernel
+def rotor_forces(u, w_eff, P, f5):
+    """Rotor wrench and residual speed over one step: f5 = (F_z, L, M, N, Omega_r).
+
+    (F_z, L, M, N) = B_Omega W u (eq. 7, 28; :func:`allocated_wrench`) [N, N m];
+    Omega_r = sum_i spin_i Omega_i (eq. 8) [rad/s]. Constant while the input is held, so RK4
+    computes it once per step.
+    """
+    allocated_wrench(P.B, w_eff, u, f5)
+    om_r = 0.0
+    for i in range(u.shape[0]):
         if u[i] > 0.0:
             om_r += P.spin[i] * math.sqrt(u[i])
-    f5[0] = Fz
-    f5[1] = Lm
-    f5[2] = Mm
-    f5[3] = Nm
     f5[4] = om_r * P.rpm_to_radps
 
 

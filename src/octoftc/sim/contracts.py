@@ -9,14 +9,13 @@ Stage order within one step of dt (docs/architecture.md):
     air -> sensors -> fdi -> guidance -> controller -> allocator -> actuators -> plant -> envelope
 
 Controller kinds (``controller.kind``), FDI kinds (``fdi.kind``) and allocator kinds
-(``allocation.kind``) are each one module with the same five names (see
+(``allocation.kind``) are each one module with the same names (see
 :mod:`octoftc.sim.registry`)::
 
     Config            pydantic model: the kind's parameter table (extra keys rejected)
     Params, State     NamedTuples: numbers/arrays the kernel reads; arrays it owns and updates
     build(config, vehicle, dt, B) -> Params   (Python, once per run)
     init_state(params) -> State               (Python; zeros / initial values)
-    reset(params, state)                      (kernel; back to the initial values)
     step(...)                                 (kernel; the signature of its stage below)
 
 Controller step::

@@ -1,6 +1,6 @@
 """Stage kinds selected by name, and the static dispatch that calls them from the loop.
 
-A kind is one module with ``Config, Params, State, build, init_state, reset, step`` (see
+A kind is one module with ``Config, Params, State, build, init_state, step`` (see
 :mod:`octoftc.sim.contracts`) plus one line here (:data:`CONTROLLERS`, :data:`FDI_KINDS`,
 :data:`ALLOCATORS`). The loop calls :func:`controller_step` and friends; which kernel runs is
 decided from the *type* of the Params record, at compile time:
@@ -157,34 +157,16 @@ def _module_of_type(params_type):
 
 # -- the stage calls (Python bodies run with the JIT disabled; overloads when compiled) --------
 
-def controller_reset(params, state):
-    return _module_of(params).reset(params, state)
-
-
 def controller_step(params, state, t, dt, meas, ref, report, out):
     return _module_of(params).step(params, state, t, dt, meas, ref, report, out)
-
-
-def fdi_reset(params, state):
-    return _module_of(params).reset(params, state)
 
 
 def fdi_step(params, state, t, dt, meas, u_cmd, report):
     return _module_of(params).step(params, state, t, dt, meas, u_cmd, report)
 
 
-def allocator_reset(params, state):
-    return _module_of(params).reset(params, state)
-
-
 def allocator_step(params, state, report, cout, u_max, u_out, clip_count):
     return _module_of(params).step(params, state, report, cout, u_max, u_out, clip_count)
-
-
-@overload(controller_reset, inline='always')
-def _ol_controller_reset(params, state):
-    fn = _module_of_type(params).reset
-    return lambda params, state: fn(params, state)
 
 
 @overload(controller_step, inline='always')
@@ -193,22 +175,10 @@ def _ol_controller_step(params, state, t, dt, meas, ref, report, out):
     return lambda params, state, t, dt, meas, ref, report, out: fn(params, state, t, dt, meas, ref, report, out)
 
 
-@overload(fdi_reset, inline='always')
-def _ol_fdi_reset(params, state):
-    fn = _module_of_type(params).reset
-    return lambda params, state: fn(params, state)
-
-
 @overload(fdi_step, inline='always')
 def _ol_fdi_step(params, state, t, dt, meas, u_cmd, report):
     fn = _module_of_type(params).step
     return lambda params, state, t, dt, meas, u_cmd, report: fn(params, state, t, dt, meas, u_cmd, report)
-
-
-@overload(allocator_reset, inline='always')
-def _ol_allocator_reset(params, state):
-    fn = _module_of_type(params).reset
-    return lambda params, state: fn(params, state)
 
 
 @overload(allocator_step, inline='always')

@@ -20,7 +20,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from pydantic import Field
 
-from octoftc._numba import inline_kernel, kernel
+from octoftc._numba import inline_kernel
 from octoftc.scenarios.stage_config import Pos, StageConfig
 
 #: Hook: out.diag[0:2] = attitude errors (phi_d - phi, theta_d - theta), out.diag[2:5] = p_d - p.
@@ -71,11 +71,6 @@ def build(config: Config, vehicle, dt, B) -> Params:
 
 def init_state(params: Params) -> State:
     return State(np.zeros(3))
-
-
-@kernel
-def reset(params, state):
-    state.v[:] = 0.0
 
 
 @inline_kernel

@@ -43,12 +43,6 @@ def init_state(params: Params) -> State:
 
 
 @kernel
-def reset(params, state):
-    state.A[:, :] = 0.0
-    state.version_seen[0] = -1
-
-
-@kernel
 def mix(B, w, damping, A):
     """A = W B^T (B W B^T + eps I)^-1 (module docstring), in place."""
     BW = B * w.reshape(1, -1)

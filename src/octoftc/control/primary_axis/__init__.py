@@ -2,7 +2,7 @@
 ``primary-axis``; Mueller & D'Andrea, ICRA 2014 / IJRR 2016). Design: :mod:`.design`; docs/spinning.md.
 
 Controller contract (:mod:`octoftc.sim.contracts`): ``Config``, ``Params``, ``State``,
-``build(config, vehicle, dt, B)``, ``init_state(params)``, ``reset(params, state)`` and
+``build(config, vehicle, dt, B)``, ``init_state(params)`` and
 ``step(params, state, t, dt, meas, ref, report, out)``.
 
 Per step:
@@ -504,12 +504,6 @@ def desired_attitude(R, nbx, nby, nd, att_d):
     att_d[0] = math.atan2(d12, d22)
     att_d[1] = -math.asin(min(1.0, max(-1.0, d02)))
     att_d[2] = math.atan2(d01, d00)
-
-
-@kernel
-def reset(params, state):
-    for i in range(3):
-        state.xi[i] = 0.0
 
 
 @kernel
