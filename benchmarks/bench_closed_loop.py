@@ -12,6 +12,7 @@ inflates the numbers less than wall time would):
     see the same load: the reference the issue asks to compare with.
 
 Usage: .venv/bin/python benchmarks/bench_closed_loop.py [--repeats N] [--against REV] [--json FILE]
+       [--scenario case1@controller=px4+allocation=seqdesat] [--steps-only]
 """
 
 from __future__ import annotations
@@ -25,21 +26,25 @@ import tempfile
 import time
 
 CASE1 = ("import time, sys, json; from octoftc.scenarios.builtin import builtin_scenario;"
-         "from octoftc.sim.engine import simulate; sc = builtin_scenario('case1');"
-         "simulate(sc.with_(duration_s=1.0)); out = {};"
+         "from octoftc.campaign.spec import apply_changes;"
+         "from octoftc.sim.engine import simulate; name, _, kinds = sys.argv[2].partition('@');"
+         "sc = builtin_scenario(name);"
+         "ch = {k: {'kind': v} for k, v in (p.split('=') for p in kinds.split('+'))} if kinds else {};"
+         "sc = apply_changes(sc, ch) if ch else sc;"
+         "steps = round(sc.duration_s / sc.dt_s); simulate(sc.with_(duration_s=1.0)); out = {};"
          "exec(\"for lab, s in (('log0', sc.with_(log_every=0)), ('log1', sc)):\\n"
          "    best = 1e9\\n"
          "    for _ in range(int(sys.argv[1])):\\n"
          "        t = time.process_time(); simulate(s); best = min(best, time.process_time() - t)\\n"
-         "    out[lab] = best / 65000 * 1e6\");"
+         "    out[lab] = best / steps * 1e6\");"
          "print(json.dumps(out))")
 
 
-def case1_in(src: str | None, repeats: int) -> dict:
+def case1_in(src: str | None, repeats: int, scenario: str = "case1") -> dict:
     env = dict(os.environ)
     if src:
         env["PYTHONPATH"] = src
-    out = subprocess.run([sys.executable, "-c", CASE1, str(repeats)], env=env, capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", CASE1, str(repeats), scenario], env=env, capture_output=True, text=True,
                          check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -123,6 +128,10 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--against", default=None, help="git revision of the reference loop (e.g. b847175)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--scenario", default="case1",
+                    help="the flight timed per step: a built-in, optionally with kinds as in metrics_json.py "
+                         "(case1@controller=px4+allocation=seqdesat); the stage rows always use case1")
+    ap.add_argument("--steps-only", action="store_true", help="only the per-step rows (no stage costs)")
     args = ap.parse_args()
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     res = {}
@@ -134,15 +143,17 @@ def main() -> None:
     try:
         rounds = 2
         for _ in range(rounds):
-            cur = case1_in(None, args.repeats)
+            cur = case1_in(None, args.repeats, args.scenario)
             for k, v in cur.items():
-                res[f"case1 {k} [us/step]"] = min(v, res.get(f"case1 {k} [us/step]", 1e9))
+                key = f"{args.scenario} {k} [us/step]"
+                res[key] = min(v, res.get(key, 1e9))
             if ref_dir:
-                ref = case1_in(os.path.join(ref_dir, "src"), args.repeats)
+                ref = case1_in(os.path.join(ref_dir, "src"), args.repeats, args.scenario)
                 for k, v in ref.items():
-                    key = f"reference {args.against} case1 {k} [us/step]"
+                    key = f"reference {args.against} {args.scenario} {k} [us/step]"
                     res[key] = min(v, res.get(key, 1e9))
-        res.update(stage_costs(args.repeats))
+        if not args.steps_only:
+            res.update(stage_costs(args.repeats))
     finally:
         if ref_dir:
             subprocess.run(["git", "-C", root, "worktree", "remove", "--force", ref_dir], capture_output=True)

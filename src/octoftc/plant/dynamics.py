@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._numba import kernel
+from .._numba import inline_kernel, kernel
 from ..errors import ConfigError, ShapeError
 from .geometry import effectiveness_matrix
 from .vehicle import RPM_TO_RADPS, Vehicle, as_vehicle
@@ -84,7 +84,7 @@ def dcm_body_from_earth(phi, theta, psi, R):
     R[2, 2] = cph * cth
 
 
-@kernel
+@inline_kernel
 def allocated_wrench(B, w, u, out):
     """out[0:4] = (F_z, L, M, N) = B diag(w) u [N, N m] (eq. 7, 28): the wrench of rotor inputs
     u [rpm^2] with effectiveness w. The one place this product is formed: the plant (true w),

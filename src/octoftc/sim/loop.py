@@ -31,8 +31,7 @@ from numba.typed import List
 from .._numba import borrowed, inline_kernel, kernel
 from ..allocation.modes import decide_mode
 from ..environment.dryden import DrydenDiscrete, dryden_step
-from ..plant.dynamics import (PlantParams, RK4Work, allocated_wrench, dcm_body_from_earth, motor_lag_step,
-                              rk4_step)
+from ..plant.dynamics import PlantParams, RK4Work, dcm_body_from_earth, motor_lag_step, rk4_step, rotor_forces
 from ..plant.motor import duty_target_sq
 from ..scenarios.trajectory import TrajParams, reference
 from ..sensors.stage import RealParams, RealState, current_telemetry, sensors_real
@@ -141,7 +140,7 @@ class LoopState(NamedTuple):
     w_true: np.ndarray  # (n,)
     w_plant: np.ndarray  # (n,)
     telem_buf: np.ndarray  # (delay + 1, n)
-    f5: np.ndarray  # (5,) scratch: the log's allocated wrench B W_rep u in [0:4]
+    f5: np.ndarray  # (5,) scratch: the log's rotor_forces (B W_rep u in [0:4])
     acc: np.ndarray  # metric accumulators (records.ACCUMULATORS)
     clip: np.ndarray  # (n,) int64
     log: np.ndarray  # (N, C): rows [0, i_log) written, the rest never read (np.empty)
@@ -401,7 +400,7 @@ def log_stage(log, i_log, t, x, xm, ref, cout, u, rep_w, rep_w_hat, P, f5, wind_
         row[R.LOG_ATT_D + j] = att_d[j]
     for j in range(5):
         row[R.LOG_DIAG + j] = diag[j]
-    allocated_wrench(P.B, rep_w, u, f5)  # B W u with the reported W
+    rotor_forces(u, rep_w, P, f5)  # B W u with the reported W (plant.dynamics.allocated_wrench)
     for j in range(4):
         row[R.LOG_DEMAND + j] = wrench[j]
         row[R.LOG_UNALLOC + j] = wrench[j] - f5[j]

@@ -101,42 +101,55 @@ def indi_gains(filter_cutoff_hz: float = 20.0, zeta_att: float = 0.8, rate_ratio
                 K_pos_d=np.full(3, 2.0 * zeta_pos * wp), omega_filter=wf, omega_att=wa, omega_pos=wp)
 
 
-class Params(NamedTuple):
-    """Numbers of the INDI cascade."""
+# Rows of Params.gains (3 wide) and of State.z (4 wide), State.U (n wide), named by these
+# constants (and readable as attributes from Python). Packed on purpose: the compiled loop pays
+# per array a stage touches in every step; one field per quantity measured +23 % per step in the
+# loop (docs/architecture.md, "Stage contracts").
+G_RATE, G_ATT, G_POS_P, G_POS_D, G_RATE_LIM, G_INERTIA = range(6)
+GAIN_ROWS = ("K_rate", "K_att", "K_pos_p", "K_pos_d", "rate_lim", "inertia")
+Z_OM_F, Z_OM_FD, Z_V_F, Z_A_F, Z_MISC, Z_Q, Z_QD, Z_RATE_SP, Z_VEL, Z_NU, Z_WRENCH_F = range(11)
+STATE_ROWS = ("om_f", "om_fd", "v_f", "a_f", "misc", "q", "qd", "rate_sp", "vel", "nu", "wrench_f")
+U_ACT, U_F, U_FD = range(3)
 
-    mass: float  # kg
-    g: float  # m/s^2
-    motor_tau: float  # s, first-order motor model (0: instant)
-    wn: float  # rad/s, cut-off of the filter H(s)
-    zeta: float  # damping of H(s)
+
+class Params(NamedTuple):
+    """gains (6, 3): rows :data:`GAIN_ROWS` (1/s, 1/s, 1/s^2, 1/s, rad/s, kg m^2)."""
+
+    mass: float
+    g: float
+    motor_tau: float
+    wn: float
+    zeta: float
     yaw_w: float
-    tilt_max: float  # rad
-    K_rate: np.ndarray  # (3,) 1/s
-    K_att: np.ndarray  # (3,) 1/s
-    K_pos_p: np.ndarray  # (3,) 1/s^2
-    K_pos_d: np.ndarray  # (3,) 1/s
-    rate_lim: np.ndarray  # (3,) rad/s
-    inertia: np.ndarray  # (3,) kg m^2
+    tilt_max: float
+    gains: np.ndarray
     B: np.ndarray  # (4, n)
+
+    def __getattr__(self, name):
+        if name in GAIN_ROWS:
+            return self.gains[GAIN_ROWS.index(name)]
+        raise AttributeError(name)
 
 
 class State(NamedTuple):
-    """The cascade's memory (each array owned by the kernel and updated in place)."""
+    """U (3, n): actuator model, its filtered value u_f and derivative [rpm^2]; z (11, 4):
+    rows :data:`STATE_ROWS` (filtered rates, Omega-dot_f [rad/s^2], filtered earth
+    velocity, a_f [m/s^2], misc (started flag), scratch, nu [rad/s^2], B W_rep u_f [N, N m])."""
 
-    u_act: np.ndarray  # (n,) rpm^2, actuator state (telemetry or the motor model)
-    u_f: np.ndarray  # (n,) rpm^2, u_act through H(s)
-    u_fd: np.ndarray  # (n,) rpm^2/s, its derivative
-    om_f: np.ndarray  # (3,) rad/s, filtered body rates
-    om_fd: np.ndarray  # (3,) rad/s^2, Omega-dot_f
-    v_f: np.ndarray  # (3,) m/s, filtered earth velocity
-    a_f: np.ndarray  # (3,) m/s^2, a_f
-    started: np.ndarray  # (1,) 1.0 after the first step
-    q: np.ndarray  # (4,) attitude quaternion (scratch)
-    qd: np.ndarray  # (4,) demanded attitude quaternion
-    rate_sp: np.ndarray  # (3,) rad/s, rate set point
-    vel: np.ndarray  # (3,) m/s, earth velocity (scratch)
-    nu: np.ndarray  # (3,) rad/s^2, virtual control
-    wrench_f: np.ndarray  # (4,) N, N m: B W_rep u_f, the filtered wrench of the rotors
+    U: np.ndarray
+    z: np.ndarray
+
+    def __getattr__(self, name):
+        if name in STATE_ROWS:
+            row = self.z[STATE_ROWS.index(name)]
+            return row if name in ("q", "qd", "wrench_f") else row[:3]
+        if name in ("u_act", "u_f", "u_fd"):
+            return self.U[("u_act", "u_f", "u_fd").index(name)]
+        raise AttributeError(name)
+
+    @property
+    def started(self):
+        return self.z[Z_MISC, :1]
 
 
 def build(config: Config, vehicle, dt: float, B) -> Params:
@@ -150,21 +163,17 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
                           f"(need 2 pi f dt <= 0.5, i.e. f <= {0.5 / (2 * math.pi * dt):.1f} Hz)",
                           field="filter_cutoff_hz", value=config.filter_cutoff_hz)
     pick = lambda k: np.asarray(getattr(config, k) if getattr(config, k) is not None else g[k], dtype=float)  # noqa: E731
-    vec = lambda v: np.ascontiguousarray(np.asarray(v, dtype=float).reshape(3))  # noqa: E731
+    gains = np.vstack([pick("K_rate"), pick("K_att"), pick("K_pos_p"), pick("K_pos_d"),
+                       np.asarray(config.rate_max_dps, float) * math.pi / 180.0,
+                       np.asarray(vehicle.inertia_kgm2, float)])
     return Params(mass=float(vehicle.mass_kg), g=float(vehicle.gravity_mps2),
                   motor_tau=float(vehicle.motor_time_constant_s), wn=wn, zeta=float(config.filter_zeta),
                   yaw_w=float(config.yaw_weight), tilt_max=math.radians(config.tilt_max_deg),
-                  K_rate=vec(pick("K_rate")), K_att=vec(pick("K_att")), K_pos_p=vec(pick("K_pos_p")),
-                  K_pos_d=vec(pick("K_pos_d")), rate_lim=vec(np.asarray(config.rate_max_dps, float) * math.pi / 180.0),
-                  inertia=vec(vehicle.inertia_kgm2), B=B)
+                  gains=np.ascontiguousarray(gains), B=B)
 
 
 def init_state(params: Params) -> State:
-    n = params.B.shape[1]
-    z3 = lambda: np.zeros(3)  # noqa: E731
-    return State(u_act=np.zeros(n), u_f=np.zeros(n), u_fd=np.zeros(n), om_f=z3(), om_fd=z3(), v_f=z3(), a_f=z3(),
-                 started=np.zeros(1), q=np.zeros(4), qd=np.zeros(4), rate_sp=z3(), vel=z3(), nu=z3(),
-                 wrench_f=np.zeros(4))
+    return State(U=np.zeros((3, params.B.shape[1])), z=np.zeros((11, 4)))
 
 
 @kernel
@@ -172,10 +181,15 @@ def step(params, state, t, dt, meas, ref, report, out):
     """One INDI step (module docstring). Writes out.wrench, out.att_d, out.diag =
     (e_p, e_q [rad/s], e_x, e_y, e_z [m])."""
     P = params
+    K = P.gains
     x = meas.x
     n = P.B.shape[1]
-    u_act = state.u_act
-    u_f = state.u_f
+    B = P.B
+    w = report.w
+    U = state.U
+    z = state.z
+    u_act = U[U_ACT]
+    u_f = U[U_F]
     # actuator state: telemetry where available, else the motor model on u_last
     a_m = 1.0 if P.motor_tau <= 0.0 else 1.0 - math.exp(-dt / P.motor_tau)
     for i in range(n):
@@ -184,46 +198,46 @@ def step(params, state, t, dt, meas, ref, report, out):
             u_act[i] = rpm * rpm
         else:
             u_act[i] += a_m * (meas.u_last[i] - u_act[i])
-    q = state.q
+    q = z[Z_Q]
     qa = q_from_euler(x[0], x[1], x[2])
     for i in range(4):
         q[i] = qa[i]
     c0, c1, c2, c3 = qmul(q[0], q[1], q[2], q[3], 0.0, x[3], x[4], x[5])
     _, v0, v1, v2 = qmul(c0, c1, c2, c3, q[0], -q[1], -q[2], -q[3])
-    vel = state.vel
+    vel = z[Z_VEL]
     vel[0] = v0
     vel[1] = v1
     vel[2] = v2
-    if state.started[0] == 0.0:
+    if z[Z_MISC, 0] == 0.0:
         for i in range(n):
             u_f[i] = u_act[i]
-            state.u_fd[i] = 0.0
+            U[U_FD, i] = 0.0
         for i in range(3):
-            state.om_f[i] = x[6 + i]
-            state.om_fd[i] = 0.0
-            state.v_f[i] = vel[i]
-            state.a_f[i] = 0.0
-        state.started[0] = 1.0
+            z[Z_OM_F, i] = x[6 + i]
+            z[Z_OM_FD, i] = 0.0
+            z[Z_V_F, i] = vel[i]
+            z[Z_A_F, i] = 0.0
+        z[Z_MISC, 0] = 1.0
     # the same filter on actuators, gyro and velocity (synchronisation)
-    lowpass2_step(u_act, u_f, state.u_fd, P.wn, P.zeta, dt)
-    lowpass2_step(x[6:9], state.om_f, state.om_fd, P.wn, P.zeta, dt)
-    lowpass2_step(vel, state.v_f, state.a_f, P.wn, P.zeta, dt)
+    lowpass2_step(u_act, u_f, U[U_FD], P.wn, P.zeta, dt)
+    lowpass2_step(x[6:9], z[Z_OM_F], z[Z_OM_FD], P.wn, P.zeta, dt)
+    lowpass2_step(vel, z[Z_V_F], z[Z_A_F], P.wn, P.zeta, dt)
     # filtered wrench of the rotors: B W_rep u_f
-    wf = state.wrench_f
-    allocated_wrench(P.B, report.w, u_f, wf)
-    Ff = wf[0]
-    Lf = wf[1]
-    Mf = wf[2]
-    Nf = wf[3]
+    wrench_f = z[Z_WRENCH_F]
+    allocated_wrench(B, w, u_f, wrench_f)
+    Ff = wrench_f[0]
+    Lf = wrench_f[1]
+    Mf = wrench_f[2]
+    Nf = wrench_f[3]
     # --- outer loop: PD on acceleration, incremental thrust vector
     ezb = q_dcm_z(q[0], q[1], q[2], q[3])
     m = P.mass
-    ac0 = ref[6] + P.K_pos_p[0] * (ref[0] - x[9]) + P.K_pos_d[0] * (ref[3] - vel[0])
-    ac1 = ref[7] + P.K_pos_p[1] * (ref[1] - x[10]) + P.K_pos_d[1] * (ref[4] - vel[1])
-    ac2 = ref[8] + P.K_pos_p[2] * (ref[2] - x[11]) + P.K_pos_d[2] * (ref[5] - vel[2])
-    da0 = m * (ac0 - state.a_f[0])
-    da1 = m * (ac1 - state.a_f[1])
-    da2 = m * (ac2 - state.a_f[2])
+    ac0 = ref[6] + K[G_POS_P, 0] * (ref[0] - x[9]) + K[G_POS_D, 0] * (ref[3] - vel[0])
+    ac1 = ref[7] + K[G_POS_P, 1] * (ref[1] - x[10]) + K[G_POS_D, 1] * (ref[4] - vel[1])
+    ac2 = ref[8] + K[G_POS_P, 2] * (ref[2] - x[11]) + K[G_POS_D, 2] * (ref[5] - vel[2])
+    da0 = m * (ac0 - z[Z_A_F, 0])
+    da1 = m * (ac1 - z[Z_A_F, 1])
+    da2 = m * (ac2 - z[Z_A_F, 2])
     if Ff > -1e-6:
         # rotors at rest (no actuator state yet): start from the hover thrust vector
         f0 = da0
@@ -235,22 +249,22 @@ def step(params, state, t, dt, meas, ref, report, out):
         f2 = Ff * ezb[2] + da2
     fn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     bz0, bz1, bz2 = _limit_tilt(-f0 / fn, -f1 / fn, -f2 / fn, P.tilt_max)
-    qd = state.qd
+    qd = z[Z_QD]
     qq = q_from_body_z(bz0, bz1, bz2, ref[9])
     for i in range(4):
         qd[i] = qq[i]
     # thrust along the current body z: F_z,f + m (a_c - a_f) . e_zb
     Fz = f0 * ezb[0] + f1 * ezb[1] + f2 * ezb[2]
     # --- attitude and rates -> nu, then the INDI increment on the moments
-    rate_sp = state.rate_sp
-    attitude_rate_setpoint(q, qd, P.K_att, P.yaw_w, ref[10], P.rate_lim, rate_sp)
-    nu = state.nu
+    rate_sp = z[Z_RATE_SP]
+    attitude_rate_setpoint(q, qd, K[G_ATT], P.yaw_w, ref[10], K[G_RATE_LIM], rate_sp)
+    nu = z[Z_NU]
     for i in range(3):
-        nu[i] = P.K_rate[i] * (rate_sp[i] - x[6 + i])
+        nu[i] = K[G_RATE, i] * (rate_sp[i] - x[6 + i])
     out.wrench[0] = min(Fz, 0.0)
-    out.wrench[1] = Lf + P.inertia[0] * (nu[0] - state.om_fd[0])
-    out.wrench[2] = Mf + P.inertia[1] * (nu[1] - state.om_fd[1])
-    out.wrench[3] = Nf + P.inertia[2] * (nu[2] - state.om_fd[2])
+    out.wrench[1] = Lf + K[G_INERTIA, 0] * (nu[0] - z[Z_OM_FD, 0])
+    out.wrench[2] = Mf + K[G_INERTIA, 1] * (nu[1] - z[Z_OM_FD, 1])
+    out.wrench[3] = Nf + K[G_INERTIA, 2] * (nu[2] - z[Z_OM_FD, 2])
     ea = q_to_euler(qd[0], qd[1], qd[2], qd[3])
     out.att_d[0] = ea[0]
     out.att_d[1] = ea[1]

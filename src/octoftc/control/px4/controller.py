@@ -97,14 +97,26 @@ class Config(StageConfig):
     sat_tol: float = Field(1e-3, gt=0.0)
 
 
-#: The gains of the cascade, each (3,) (x/roll, y/pitch, z/yaw), in these units: Params fields.
-GAIN_FIELDS = ("k_pos", "k_vel_p", "k_vel_i", "k_vel_d", "k_att", "rate_lim", "k_rate_p", "k_rate_i", "k_rate_d",
-               "int_lim", "kappa")
+# Rows of Params.gains (each 3 wide: x/roll, y/pitch, z/yaw) and of State.z, named by these
+# constants (and readable as attributes from Python). Packed into two arrays on purpose: the
+# compiled loop pays per array a stage touches in every step. One field per quantity measured
+# +11 % per step for px4 and +23 % for indi in the loop (docs/architecture.md, "Stage contracts").
+(G_POS, G_VEL_P, G_VEL_I, G_VEL_D, G_ATT, G_RATE_LIM, G_RATE_P, G_RATE_I, G_RATE_D, G_INT_LIM,
+ G_KAPPA) = range(11)
+GAIN_ROWS = ("k_pos", "k_vel_p", "k_vel_i", "k_vel_d", "k_att", "rate_lim", "k_rate_p", "k_rate_i", "k_rate_d",
+             "int_lim", "kappa")
 GAIN_UNITS = ("1/s", "1/s", "1/s^2", "-", "1/s", "rad/s", "N m s/rad", "N m/rad", "N m s^2/rad", "N m", "N m")
+
+# Rows of State.z (each 4 wide).
+(Z_VEL_INT, Z_RATE_INT, Z_VEL_PREV, Z_VEL_DOT, Z_OM_F, Z_OM_FD, Z_WRENCH_PREV, Z_MISC, Z_Q, Z_QD, Z_RATE_SP,
+ Z_ALLOCATED) = range(12)
+STATE_ROWS = ("vel_int", "rate_int", "vel_prev", "vel_dot", "om_f", "om_fd", "wrench_prev", "misc", "q", "qd",
+              "rate_sp", "allocated")
 
 
 class Params(NamedTuple):
-    """Numbers of the cascade (PX4 parameter names in :class:`Config`)."""
+    """Numbers of the cascade. ``gains`` (11, 3): rows :data:`GAIN_ROWS` in
+    :data:`GAIN_UNITS` (also readable as attributes, e.g. ``params.k_rate_p``)."""
 
     mass: float
     g: float
@@ -118,35 +130,29 @@ class Params(NamedTuple):
     yaw_w: float
     dgyro_wn: float  # rad/s
     sat_tol: float
-    k_pos: np.ndarray  # (3,) 1/s, MPC_XY_P / MPC_Z_P
-    k_vel_p: np.ndarray  # (3,) 1/s, MPC_*_VEL_P_ACC
-    k_vel_i: np.ndarray  # (3,) 1/s^2, MPC_*_VEL_I_ACC
-    k_vel_d: np.ndarray  # (3,) -, MPC_*_VEL_D_ACC
-    k_att: np.ndarray  # (3,) 1/s, MC_*_P
-    rate_lim: np.ndarray  # (3,) rad/s, MC_*RATE_MAX
-    k_rate_p: np.ndarray  # (3,) N m s/rad
-    k_rate_i: np.ndarray  # (3,) N m/rad
-    k_rate_d: np.ndarray  # (3,) N m s^2/rad
-    int_lim: np.ndarray  # (3,) N m
-    kappa: np.ndarray  # (3,) N m, one PX4 normalised torque unit
+    gains: np.ndarray  # (11, 3)
     B: np.ndarray  # (4, n)
+
+    def __getattr__(self, name):
+        if name in GAIN_ROWS:
+            return self.gains[GAIN_ROWS.index(name)]
+        raise AttributeError(name)
 
 
 class State(NamedTuple):
-    """The cascade's memory (each array owned by the kernel and updated in place)."""
+    """``z`` (12, 4): rows :data:`STATE_ROWS` (velocity integrator [m/s^2], rate integrator
+    [N m], previous velocity, filtered velocity derivative, filtered rates and their
+    derivative, previous wrench demand, misc (started flag), scratch, the allocated wrench
+    B W_rep u_last). Rows are readable as
+    attributes (``state.rate_int`` is the first three entries of its row)."""
 
-    vel_int: np.ndarray  # (3,) m/s^2, velocity integrator
-    rate_int: np.ndarray  # (3,) N m, rate integrator
-    vel_prev: np.ndarray  # (3,) m/s, earth velocity of the last step
-    vel_dot: np.ndarray  # (3,) m/s^2, filtered velocity derivative
-    om_f: np.ndarray  # (3,) rad/s, filtered body rates
-    om_fd: np.ndarray  # (3,) rad/s^2, their derivative
-    wrench_prev: np.ndarray  # (4,) N, N m: the last wrench demand
-    started: np.ndarray  # (1,) 1.0 after the first step
-    q: np.ndarray  # (4,) attitude quaternion (scratch)
-    qd: np.ndarray  # (4,) demanded attitude quaternion
-    rate_sp: np.ndarray  # (3,) rad/s, rate set point
-    allocated: np.ndarray  # (4,) N, N m: B W_rep u_last, the wrench of the last allocation
+    z: np.ndarray
+
+    def __getattr__(self, name):
+        if name in STATE_ROWS:
+            row = self.z[STATE_ROWS.index(name)]
+            return row if name in ("wrench_prev", "q", "qd", "allocated") else row[:3]
+        raise AttributeError(name)
 
 
 # --- gain design -----------------------------------------------------------------
@@ -258,28 +264,26 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
     gains = px4_gains(vehicle, config)
     t_full = vehicle.n_rotors * vehicle.thrust_coeff_N_per_rpm2 * rotor_max_sq(vehicle, config.thrust_to_weight)
     c = config
-    rate_max = np.array([c.MC_ROLLRATE_MAX, c.MC_PITCHRATE_MAX, c.MC_YAWRATE_MAX]) * DEG
-    vec = lambda *v: np.ascontiguousarray(np.asarray(v, dtype=float).reshape(3))  # noqa: E731
+    gains = np.vstack([
+        [c.MPC_XY_P, c.MPC_XY_P, c.MPC_Z_P],
+        [c.MPC_XY_VEL_P_ACC, c.MPC_XY_VEL_P_ACC, c.MPC_Z_VEL_P_ACC],
+        [c.MPC_XY_VEL_I_ACC, c.MPC_XY_VEL_I_ACC, c.MPC_Z_VEL_I_ACC],
+        [c.MPC_XY_VEL_D_ACC, c.MPC_XY_VEL_D_ACC, c.MPC_Z_VEL_D_ACC],
+        [c.MC_ROLL_P, c.MC_PITCH_P, c.MC_YAW_P],
+        np.array([c.MC_ROLLRATE_MAX, c.MC_PITCHRATE_MAX, c.MC_YAWRATE_MAX]) * DEG,
+        gains["k_rate_p"], gains["k_rate_i"], gains["k_rate_d"], gains["int_lim"], gains["unit"],
+    ]).astype(float)
     return Params(
         mass=float(vehicle.mass_kg), g=float(vehicle.gravity_mps2),
         vel_max_xy=float(c.MPC_XY_VEL_MAX), vel_up=float(c.MPC_Z_VEL_MAX_UP), vel_dn=float(c.MPC_Z_VEL_MAX_DN),
         tilt_max=c.MPC_TILTMAX_AIR * DEG, thr_min=c.MPC_THR_MIN * t_full, thr_max=c.MPC_THR_MAX * t_full,
         veld_wc=2.0 * math.pi * c.MPC_VELD_LP, yaw_w=float(c.MC_YAW_WEIGHT), dgyro_wn=wn, sat_tol=float(c.sat_tol),
-        k_pos=vec(c.MPC_XY_P, c.MPC_XY_P, c.MPC_Z_P),
-        k_vel_p=vec(c.MPC_XY_VEL_P_ACC, c.MPC_XY_VEL_P_ACC, c.MPC_Z_VEL_P_ACC),
-        k_vel_i=vec(c.MPC_XY_VEL_I_ACC, c.MPC_XY_VEL_I_ACC, c.MPC_Z_VEL_I_ACC),
-        k_vel_d=vec(c.MPC_XY_VEL_D_ACC, c.MPC_XY_VEL_D_ACC, c.MPC_Z_VEL_D_ACC),
-        k_att=vec(c.MC_ROLL_P, c.MC_PITCH_P, c.MC_YAW_P), rate_lim=vec(*rate_max),
-        k_rate_p=vec(*gains["k_rate_p"]), k_rate_i=vec(*gains["k_rate_i"]), k_rate_d=vec(*gains["k_rate_d"]),
-        int_lim=vec(*gains["int_lim"]), kappa=vec(*gains["unit"]), B=B,
+        gains=np.ascontiguousarray(gains), B=B,
     )
 
 
 def init_state(params: Params) -> State:
-    z3 = lambda: np.zeros(3)  # noqa: E731
-    return State(vel_int=z3(), rate_int=z3(), vel_prev=z3(), vel_dot=z3(), om_f=z3(), om_fd=z3(),
-                 wrench_prev=np.zeros(4), started=np.zeros(1), q=np.zeros(4), qd=np.zeros(4), rate_sp=z3(),
-                 allocated=np.zeros(4))
+    return State(np.zeros((12, 4)))
 
 
 @kernel
@@ -306,10 +310,12 @@ def step(params, state, t, dt, meas, ref, report, out):
     e_z [m]) with e = demand - measured.
     """
     P = params
+    K = P.gains
+    z = state.z
     x = meas.x
     m = P.mass
     g = P.g
-    q = state.q
+    q = z[Z_Q]
     qa = q_from_euler(x[0], x[1], x[2])
     for i in range(4):
         q[i] = qa[i]
@@ -317,24 +323,24 @@ def step(params, state, t, dt, meas, ref, report, out):
     c0, c1, c2, c3 = qmul(q[0], q[1], q[2], q[3], 0.0, x[3], x[4], x[5])
     _, v0, v1, v2 = qmul(c0, c1, c2, c3, q[0], -q[1], -q[2], -q[3])
     vel = (v0, v1, v2)
-    started = state.started[0] != 0.0
+    started = z[Z_MISC, 0] != 0.0
     if not started:
         for i in range(3):
-            state.vel_prev[i] = vel[i]
-            state.vel_dot[i] = 0.0
-            state.om_f[i] = x[6 + i]
-            state.om_fd[i] = 0.0
+            z[Z_VEL_PREV, i] = vel[i]
+            z[Z_VEL_DOT, i] = 0.0
+            z[Z_OM_F, i] = x[6 + i]
+            z[Z_OM_FD, i] = 0.0
     # velocity derivative, first-order low-pass (MPC_VELD_LP)
     a = P.veld_wc * dt / (1.0 + P.veld_wc * dt)
     for i in range(3):
-        raw = (vel[i] - state.vel_prev[i]) / dt
-        state.vel_dot[i] += a * (raw - state.vel_dot[i])
-        state.vel_prev[i] = vel[i]
+        raw = (vel[i] - z[Z_VEL_PREV, i]) / dt
+        z[Z_VEL_DOT, i] += a * (raw - z[Z_VEL_DOT, i])
+        z[Z_VEL_PREV, i] = vel[i]
 
     # --- position P with velocity feed-forward and limits (_positionControl)
-    vsp0 = ref[3] + P.k_pos[0] * (ref[0] - x[9])
-    vsp1 = ref[4] + P.k_pos[1] * (ref[1] - x[10])
-    vsp2 = ref[5] + P.k_pos[2] * (ref[2] - x[11])
+    vsp0 = ref[3] + K[G_POS, 0] * (ref[0] - x[9])
+    vsp1 = ref[4] + K[G_POS, 1] * (ref[1] - x[10])
+    vsp2 = ref[5] + K[G_POS, 2] * (ref[2] - x[11])
     h = math.sqrt(vsp0 * vsp0 + vsp1 * vsp1)
     if h > P.vel_max_xy:
         vsp0 *= P.vel_max_xy / h
@@ -342,9 +348,9 @@ def step(params, state, t, dt, meas, ref, report, out):
     vsp2 = min(P.vel_dn, max(-P.vel_up, vsp2))
     # --- velocity PID to acceleration (_velocityControl), D on the measured acceleration
     ev0, ev1, ev2 = vsp0 - vel[0], vsp1 - vel[1], vsp2 - vel[2]
-    acc0 = ref[6] + P.k_vel_p[0] * ev0 + state.vel_int[0] - P.k_vel_d[0] * state.vel_dot[0]
-    acc1 = ref[7] + P.k_vel_p[1] * ev1 + state.vel_int[1] - P.k_vel_d[1] * state.vel_dot[1]
-    acc2 = ref[8] + P.k_vel_p[2] * ev2 + state.vel_int[2] - P.k_vel_d[2] * state.vel_dot[2]
+    acc0 = ref[6] + K[G_VEL_P, 0] * ev0 + z[Z_VEL_INT, 0] - K[G_VEL_D, 0] * z[Z_VEL_DOT, 0]
+    acc1 = ref[7] + K[G_VEL_P, 1] * ev1 + z[Z_VEL_INT, 1] - K[G_VEL_D, 1] * z[Z_VEL_DOT, 1]
+    acc2 = ref[8] + K[G_VEL_P, 2] * ev2 + z[Z_VEL_INT, 2] - K[G_VEL_D, 2] * z[Z_VEL_DOT, 2]
     # --- acceleration to thrust vector (_accelerationControl); hover thrust = m g
     nb = math.sqrt(acc0 * acc0 + acc1 * acc1 + g * g)
     bz0, bz1, bz2 = _limit_tilt(-acc0 / nb, -acc1 / nb, g / nb, P.tilt_max)
@@ -361,30 +367,31 @@ def step(params, state, t, dt, meas, ref, report, out):
         th0 *= txy_max / hn
         th1 *= txy_max / hn
     # horizontal tracking anti-windup (in acceleration units)
-    arw = 2.0 / P.k_vel_p[0] if P.k_vel_p[0] > 0.0 else 0.0
+    arw = 2.0 / K[G_VEL_P, 0] if K[G_VEL_P, 0] > 0.0 else 0.0
     ev0 -= arw * (t0 - th0) / m
     ev1 -= arw * (t1 - th1) / m
-    state.vel_int[0] += P.k_vel_i[0] * ev0 * dt
-    state.vel_int[1] += P.k_vel_i[1] * ev1 * dt
-    state.vel_int[2] += P.k_vel_i[2] * ev2 * dt
+    z[Z_VEL_INT, 0] += K[G_VEL_I, 0] * ev0 * dt
+    z[Z_VEL_INT, 1] += K[G_VEL_I, 1] * ev1 * dt
+    z[Z_VEL_INT, 2] += K[G_VEL_I, 2] * ev2 * dt
 
     # --- attitude demand from the thrust vector (bodyzToAttitude), heading psi_d
     tn = math.sqrt(th0 * th0 + th1 * th1 + th2 * th2)
-    qd = state.qd
+    qd = z[Z_QD]
     qq = q_from_body_z(-th0 / tn, -th1 / tn, -th2 / tn, ref[9])
     for i in range(4):
         qd[i] = qq[i]
-    rate_sp = state.rate_sp
-    attitude_rate_setpoint(q, qd, P.k_att, P.yaw_w, ref[10], P.rate_lim, rate_sp)
+    rate_sp = z[Z_RATE_SP]
+    attitude_rate_setpoint(q, qd, K[G_ATT], P.yaw_w, ref[10], K[G_RATE_LIM], rate_sp)
 
     # --- rate PID; saturation flags from the previous step's allocation B W_rep u_last
-    lowpass2_step(x[6:9], state.om_f, state.om_fd, P.dgyro_wn, 0.7071067811865476, dt)
-    allocated_wrench(P.B, report.w, meas.u_last, state.allocated)
+    lowpass2_step(x[6:9], z[Z_OM_F], z[Z_OM_FD], P.dgyro_wn, 0.7071067811865476, dt)
+    al4 = z[Z_ALLOCATED]  # B W_rep u_last: the wrench of the last allocation
+    allocated_wrench(P.B, report.w, meas.u_last, al4)
     for i in range(3):
-        unal = state.wrench_prev[1 + i] - state.allocated[1 + i]
-        tol = P.sat_tol * P.kappa[i]
+        unal = z[Z_WRENCH_PREV, 1 + i] - al4[1 + i]
+        tol = P.sat_tol * K[G_KAPPA, i]
         err = rate_sp[i] - x[6 + i]
-        out.wrench[1 + i] = P.k_rate_p[i] * err + state.rate_int[i] - P.k_rate_d[i] * state.om_fd[i]
+        out.wrench[1 + i] = K[G_RATE_P, i] * err + z[Z_RATE_INT, i] - K[G_RATE_D, i] * z[Z_OM_FD, i]
         # integrator (RateControl::updateIntegral)
         if started:
             if unal > tol:
@@ -393,12 +400,12 @@ def step(params, state, t, dt, meas, ref, report, out):
                 err = max(err, 0.0)
         fi = err / (400.0 * math.pi / 180.0)
         fi = max(0.0, 1.0 - fi * fi)
-        ri = state.rate_int[i] + fi * P.k_rate_i[i] * err * dt
+        ri = z[Z_RATE_INT, i] + fi * K[G_RATE_I, i] * err * dt
         if math.isfinite(ri):
-            state.rate_int[i] = min(P.int_lim[i], max(-P.int_lim[i], ri))
+            z[Z_RATE_INT, i] = min(K[G_INT_LIM, i], max(-K[G_INT_LIM, i], ri))
     out.wrench[0] = -tn
     for i in range(4):
-        state.wrench_prev[i] = out.wrench[i]
+        z[Z_WRENCH_PREV, i] = out.wrench[i]
     ea = q_to_euler(qd[0], qd[1], qd[2], qd[3])
     out.att_d[0] = ea[0]
     out.att_d[1] = ea[1]
@@ -408,4 +415,4 @@ def step(params, state, t, dt, meas, ref, report, out):
     out.diag[2] = ref[0] - x[9]
     out.diag[3] = ref[1] - x[10]
     out.diag[4] = ref[2] - x[11]
-    state.started[0] = 1.0
+    z[Z_MISC, 0] = 1.0
