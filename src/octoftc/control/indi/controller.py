@@ -41,6 +41,7 @@ from pydantic import Field
 
 from ..._numba import kernel
 from ...errors import ConfigError, ShapeError
+from ...plant.dynamics import allocated_wrench
 from ..lowpass import lowpass2_step
 from ..px4.attitude import attitude_rate_setpoint, q_dcm_z, q_from_body_z, q_from_euler, q_to_euler, qmul
 from ..px4.controller import _limit_tilt
@@ -100,12 +101,14 @@ def indi_gains(filter_cutoff_hz: float = 20.0, zeta_att: float = 0.8, rate_ratio
                 K_pos_d=np.full(3, 2.0 * zeta_pos * wp), omega_filter=wf, omega_att=wa, omega_pos=wp)
 
 
-# Rows of Params.gains (3 wide) and of State.z (4 wide), State.U (n wide). Packed: every
-# array of a record passed to a compiled stage costs a reference-count update per call.
+# Rows of Params.gains (3 wide) and of State.z (4 wide), State.U (n wide), named by these
+# constants (and readable as attributes from Python). Packed on purpose: the compiled loop pays
+# per array a stage touches in every step; one field per quantity measured +23 % per step in the
+# loop (docs/architecture.md, "Stage contracts").
 G_RATE, G_ATT, G_POS_P, G_POS_D, G_RATE_LIM, G_INERTIA = range(6)
 GAIN_ROWS = ("K_rate", "K_att", "K_pos_p", "K_pos_d", "rate_lim", "inertia")
-Z_OM_F, Z_OM_FD, Z_V_F, Z_A_F, Z_MISC, Z_Q, Z_QD, Z_RATE_SP, Z_VEL, Z_NU = range(10)
-STATE_ROWS = ("om_f", "om_fd", "v_f", "a_f", "misc", "q", "qd", "rate_sp", "vel", "nu")
+Z_OM_F, Z_OM_FD, Z_V_F, Z_A_F, Z_MISC, Z_Q, Z_QD, Z_RATE_SP, Z_VEL, Z_NU, Z_WRENCH_F = range(11)
+STATE_ROWS = ("om_f", "om_fd", "v_f", "a_f", "misc", "q", "qd", "rate_sp", "vel", "nu", "wrench_f")
 U_ACT, U_F, U_FD = range(3)
 
 
@@ -129,9 +132,9 @@ class Params(NamedTuple):
 
 
 class State(NamedTuple):
-    """U (3, n): actuator model, its filtered value u_f and derivative [rpm^2]; z (10, 4):
+    """U (3, n): actuator model, its filtered value u_f and derivative [rpm^2]; z (11, 4):
     rows :data:`STATE_ROWS` (filtered rates, Omega-dot_f [rad/s^2], filtered earth
-    velocity, a_f [m/s^2], misc (started flag), scratch, nu [rad/s^2])."""
+    velocity, a_f [m/s^2], misc (started flag), scratch, nu [rad/s^2], B W_rep u_f [N, N m])."""
 
     U: np.ndarray
     z: np.ndarray
@@ -139,7 +142,7 @@ class State(NamedTuple):
     def __getattr__(self, name):
         if name in STATE_ROWS:
             row = self.z[STATE_ROWS.index(name)]
-            return row if name in ("q", "qd") else row[:3]
+            return row if name in ("q", "qd", "wrench_f") else row[:3]
         if name in ("u_act", "u_f", "u_fd"):
             return self.U[("u_act", "u_f", "u_fd").index(name)]
         raise AttributeError(name)
@@ -170,17 +173,7 @@ def build(config: Config, vehicle, dt: float, B) -> Params:
 
 
 def init_state(params: Params) -> State:
-    return State(U=np.zeros((3, params.B.shape[1])), z=np.zeros((10, 4)))
-
-
-@kernel
-def reset(params, state):
-    for i in range(state.U.shape[0]):
-        for j in range(state.U.shape[1]):
-            state.U[i, j] = 0.0
-    for i in range(state.z.shape[0]):
-        for j in range(4):
-            state.z[i, j] = 0.0
+    return State(U=np.zeros((3, params.B.shape[1])), z=np.zeros((11, 4)))
 
 
 @kernel
@@ -230,16 +223,12 @@ def step(params, state, t, dt, meas, ref, report, out):
     lowpass2_step(x[6:9], z[Z_OM_F], z[Z_OM_FD], P.wn, P.zeta, dt)
     lowpass2_step(vel, z[Z_V_F], z[Z_A_F], P.wn, P.zeta, dt)
     # filtered wrench of the rotors: B W_rep u_f
-    Ff = 0.0
-    Lf = 0.0
-    Mf = 0.0
-    Nf = 0.0
-    for j in range(n):
-        wu = w[j] * u_f[j]
-        Ff += B[0, j] * wu
-        Lf += B[1, j] * wu
-        Mf += B[2, j] * wu
-        Nf += B[3, j] * wu
+    wrench_f = z[Z_WRENCH_F]
+    allocated_wrench(B, w, u_f, wrench_f)
+    Ff = wrench_f[0]
+    Lf = wrench_f[1]
+    Mf = wrench_f[2]
+    Nf = wrench_f[3]
     # --- outer loop: PD on acceleration, incremental thrust vector
     ezb = q_dcm_z(q[0], q[1], q[2], q[3])
     m = P.mass

@@ -39,6 +39,7 @@ from pydantic import Field
 
 from ..._numba import kernel
 from ...errors import ConfigError, ShapeError
+from ...plant.dynamics import allocated_wrench
 from ...plant.geometry import effectiveness_from_geometry
 from ..lowpass import lowpass2_step
 from .attitude import attitude_rate_setpoint, q_from_body_z, q_from_euler, q_to_euler, qmul
@@ -96,9 +97,10 @@ class Config(StageConfig):
     sat_tol: float = Field(1e-3, gt=0.0)
 
 
-# Rows of Params.gains (each 3 wide: x/roll, y/pitch, z/yaw). Packed into one array
-# because every array in a record passed to a compiled stage costs a reference-count
-# update on each call (about 10 ns per array, measured: docs/baselines.md).
+# Rows of Params.gains (each 3 wide: x/roll, y/pitch, z/yaw) and of State.z, named by these
+# constants (and readable as attributes from Python). Packed into two arrays on purpose: the
+# compiled loop pays per array a stage touches in every step. One field per quantity measured
+# +11 % per step for px4 and +23 % for indi in the loop (docs/architecture.md, "Stage contracts").
 (G_POS, G_VEL_P, G_VEL_I, G_VEL_D, G_ATT, G_RATE_LIM, G_RATE_P, G_RATE_I, G_RATE_D, G_INT_LIM,
  G_KAPPA) = range(11)
 GAIN_ROWS = ("k_pos", "k_vel_p", "k_vel_i", "k_vel_d", "k_att", "rate_lim", "k_rate_p", "k_rate_i", "k_rate_d",
@@ -107,9 +109,9 @@ GAIN_UNITS = ("1/s", "1/s", "1/s^2", "-", "1/s", "rad/s", "N m s/rad", "N m/rad"
 
 # Rows of State.z (each 4 wide).
 (Z_VEL_INT, Z_RATE_INT, Z_VEL_PREV, Z_VEL_DOT, Z_OM_F, Z_OM_FD, Z_WRENCH_PREV, Z_MISC, Z_Q, Z_QD, Z_RATE_SP,
- Z_OM) = range(12)
+ Z_ALLOCATED) = range(12)
 STATE_ROWS = ("vel_int", "rate_int", "vel_prev", "vel_dot", "om_f", "om_fd", "wrench_prev", "misc", "q", "qd",
-              "rate_sp", "om")
+              "rate_sp", "allocated")
 
 
 class Params(NamedTuple):
@@ -140,7 +142,8 @@ class Params(NamedTuple):
 class State(NamedTuple):
     """``z`` (12, 4): rows :data:`STATE_ROWS` (velocity integrator [m/s^2], rate integrator
     [N m], previous velocity, filtered velocity derivative, filtered rates and their
-    derivative, previous wrench demand, misc (started flag), scratch). Rows are readable as
+    derivative, previous wrench demand, misc (started flag), scratch, the allocated wrench
+    B W_rep u_last). Rows are readable as
     attributes (``state.rate_int`` is the first three entries of its row)."""
 
     z: np.ndarray
@@ -148,7 +151,7 @@ class State(NamedTuple):
     def __getattr__(self, name):
         if name in STATE_ROWS:
             row = self.z[STATE_ROWS.index(name)]
-            return row if name in ("wrench_prev", "q", "qd") else row[:3]
+            return row if name in ("wrench_prev", "q", "qd", "allocated") else row[:3]
         raise AttributeError(name)
 
 
@@ -284,14 +287,6 @@ def init_state(params: Params) -> State:
 
 
 @kernel
-def reset(params, state):
-    z = state.z
-    for i in range(z.shape[0]):
-        for j in range(4):
-            z[i, j] = 0.0
-
-
-@kernel
 def _limit_tilt(bz0, bz1, bz2, tilt_max):
     """PX4 ``ControlMath::limitTilt`` about the earth z axis (0, 0, 1)."""
     c = min(1.0, max(-1.0, bz2))
@@ -389,13 +384,11 @@ def step(params, state, t, dt, meas, ref, report, out):
     attitude_rate_setpoint(q, qd, K[G_ATT], P.yaw_w, ref[10], K[G_RATE_LIM], rate_sp)
 
     # --- rate PID; saturation flags from the previous step's allocation B W_rep u_last
-    B = P.B
     lowpass2_step(x[6:9], z[Z_OM_F], z[Z_OM_FD], P.dgyro_wn, 0.7071067811865476, dt)
+    al4 = z[Z_ALLOCATED]  # B W_rep u_last: the wrench of the last allocation
+    allocated_wrench(P.B, report.w, meas.u_last, al4)
     for i in range(3):
-        al = 0.0
-        for j in range(B.shape[1]):
-            al += B[1 + i, j] * report.w[j] * meas.u_last[j]
-        unal = z[Z_WRENCH_PREV, 1 + i] - al
+        unal = z[Z_WRENCH_PREV, 1 + i] - al4[1 + i]
         tol = P.sat_tol * K[G_KAPPA, i]
         err = rate_sp[i] - x[6 + i]
         out.wrench[1 + i] = K[G_RATE_P, i] * err + z[Z_RATE_INT, i] - K[G_RATE_D, i] * z[Z_OM_FD, i]
