@@ -8,8 +8,8 @@
 2. A pause: the loop stops on a reported set it has not installed, the engine installs the entry
    (from memory: designed once before the timing), and the step resumes. Timed as the extra cost of
    the ``advance(1)`` that contains it over a plain ``advance(1)``.
-3. A report change to a set already installed (a second fault back and forth is not possible, so:
-   the cost of the version test's branch, i.e. the mode rule, as before) is inside (1)'s numbers.
+3. The same report change flown without a table (controller smc, ``modes.select = "rank"``): the
+   re-allocation every report change costs, pause or not; (2) minus (3) is what the pause adds.
 """
 
 from __future__ import annotations
@@ -31,11 +31,17 @@ def per_step(sc, n):
     return (time.perf_counter() - t0) / (n - 1)
 
 
-def pause_cost(repeats):
+def pause_cost(repeats, controller="auto", select=None):
+    """Extra time of the step on which rotors 1-3 are reported lost, over a plain step. With the
+    default (kind auto: the design table) that step pauses, installs the set and resumes; with
+    ``controller="smc", select="rank"`` (no table) the same report change re-allocates without a
+    pause, which isolates what the pause itself adds."""
     ev = [{"rotor": r, "onset_s": 1.0, "effectiveness": 0.0} for r in (1, 2, 3)]
-    sc = builtin_scenario("case1").with_(controller={"kind": "auto"}, duration_s=2.0, log_every=0,
-                                         **{"faults.events": ev})
-    Simulator(sc).advance(2000)  # every entry of this flight designed and kept in memory
+    changes = {"controller": {"kind": controller}, "duration_s": 2.0, "log_every": 0, "faults.events": ev}
+    if select:
+        changes["modes.select"] = select
+    sc = builtin_scenario("case1").with_(**changes)
+    Simulator(sc).advance(2000)  # compiled, and every entry of this flight designed and kept in memory
     extra = []
     for _ in range(repeats):
         sim = Simulator(sc)
@@ -44,9 +50,9 @@ def pause_cost(repeats):
         sim.advance(1)  # step 999 -> t = 0.999 s: no change
         plain = time.perf_counter() - t0
         t0 = time.perf_counter()
-        sim.advance(1)  # t = 1.0 s: the loss is reported, the loop pauses on {4..8}, installs, resumes
+        sim.advance(1)  # t = 1.0 s: the loss is reported (kind auto: the loop pauses on {4..8}, installs, resumes)
         paused = time.perf_counter() - t0
-        assert len(sim.reconfigurations) == 2
+        assert len(sim.reconfigurations) == (2 if controller == "auto" else 0)
         extra.append(paused - plain)
     return min(extra), float(np.median(extra))
 
@@ -68,6 +74,10 @@ def main(argv=None):
     best, med = pause_cost(a.repeats)
     print(f"a pause on a new reported set, entry in memory: {best * 1e6:.1f} us best, {med * 1e6:.1f} us median "
           f"(over a plain step)")
+    c_best, c_med = pause_cost(a.repeats, "smc", "rank")
+    print(f"the same report change without a table (smc, rank rule: re-allocation, no pause): {c_best * 1e6:.1f} us "
+          f"best, {c_med * 1e6:.1f} us median; so the pause itself adds {(best - c_best) * 1e6:.1f} us (best) and "
+          f"{(med - c_med) * 1e6:.1f} us (median)")
 
 
 if __name__ == "__main__":
