@@ -57,10 +57,64 @@ def pause_cost(repeats, controller="auto", select=None):
     return min(extra), float(np.median(extra))
 
 
+def pause_breakdown(n=200):
+    """Where a pause's time goes: medians over ``n`` flights of the step that pauses, timed piece by
+    piece with perf_counter (the compiled call up to the pause, ``Simulator._reconfigure`` and the
+    ``install`` inside it, the compiled call that resumes the step)."""
+    import octoftc.sim.engine as E
+
+    ev = [{"rotor": r, "onset_s": 1.0, "effectiveness": 0.0} for r in (1, 2, 3)]
+    sc = builtin_scenario("case1").with_(controller={"kind": "auto"}, duration_s=2.0, log_every=0,
+                                         **{"faults.events": ev})
+    Simulator(sc).advance(2000)
+    sims = []
+    for _ in range(n):
+        sim = Simulator(sc)
+        sim.advance(1000)
+        sims.append(sim)
+    t_inst, t_rec, calls, tot = [], [], [], []
+    orig_install, orig_rec = E.install, Simulator._reconfigure
+
+    def timed_install(prep, s):
+        t0 = time.perf_counter()
+        r = orig_install(prep, s)
+        t_inst.append(time.perf_counter() - t0)
+        return r
+
+    def timed_rec(self, s):
+        t0 = time.perf_counter()
+        orig_rec(self, s)
+        t_rec.append(time.perf_counter() - t0)
+
+    E.install, Simulator._reconfigure = timed_install, timed_rec
+    try:
+        for sim in sims:
+            f, mine = sim._advance, []
+
+            def wrapped(*args, f=f, mine=mine):
+                t0 = time.perf_counter()
+                r = f(*args)
+                mine.append(time.perf_counter() - t0)
+                return r
+
+            sim._advance = wrapped
+            t0 = time.perf_counter()
+            sim.advance(1)
+            tot.append(time.perf_counter() - t0)
+            calls.append(mine)
+    finally:
+        E.install, Simulator._reconfigure = orig_install, orig_rec
+    med = lambda x: float(np.median(x)) * 1e6  # noqa: E731
+    print(f"the step with a pause, piece by piece (medians of {n}, timers included): advance(1) {med(tot):.1f} us = "
+          f"compiled call to the pause {med([c[0] for c in calls]):.1f} + _reconfigure {med(t_rec):.1f} (install "
+          f"{med(t_inst):.1f}) + compiled call resuming the step {med([c[1] for c in calls]):.1f} + the rest")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--breakdown", action="store_true", help="also time the pieces of a pause")
     a = ap.parse_args(argv)
     base = builtin_scenario("case1").with_(duration_s=a.seconds, log_every=0)
     off, on = base, base.with_(**{"modes.select": "trim"})
@@ -78,6 +132,8 @@ def main(argv=None):
     print(f"the same report change without a table (smc, rank rule: re-allocation, no pause): {c_best * 1e6:.1f} us "
           f"best, {c_med * 1e6:.1f} us median; so the pause itself adds {(best - c_best) * 1e6:.1f} us (best) and "
           f"{(med - c_med) * 1e6:.1f} us (median)")
+    if a.breakdown:
+        pause_breakdown()
 
 
 if __name__ == "__main__":
