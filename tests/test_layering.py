@@ -19,9 +19,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-
-SRC = Path(__file__).resolve().parents[1] / "src"
-PACKAGE = "octoftc"
+from package_ast import PACKAGE, SRC, module_name, resolve_from
 
 #: Cycles that are known and owned by someone, each as the set of its modules. Each entry says
 #: who removes it. A cycle not listed here fails the test, and so does an entry that no longer
@@ -31,26 +29,9 @@ KNOWN_CYCLES: list[tuple[frozenset[str], str]] = [
 ]
 
 
-def _module_name(path: Path) -> str:
-    rel = path.relative_to(SRC).with_suffix("")
-    parts = list(rel.parts)
-    if parts[-1] == "__init__":
-        parts = parts[:-1]
-    return ".".join(parts)
-
-
 def package_modules() -> dict[str, Path]:
     """Every module of the package, by dotted name."""
-    return {_module_name(p): p for p in sorted((SRC / PACKAGE).rglob("*.py"))}
-
-
-def _resolve_from(module: str, is_package: bool, node: ast.ImportFrom) -> str:
-    if node.level == 0:
-        return node.module or ""
-    base = module.split(".") if is_package else module.split(".")[:-1]
-    if node.level > 1:
-        base = base[: len(base) - (node.level - 1)]
-    return ".".join(base + ([node.module] if node.module else []))
+    return {module_name(p): p for p in sorted((SRC / PACKAGE).rglob("*.py"))}
 
 
 def imports_of(module: str, path: Path, modules: dict[str, Path]) -> set[str]:
@@ -73,7 +54,7 @@ def imports_of(module: str, path: Path, modules: dict[str, Path]) -> set[str]:
                 if alias.name.split(".")[0] == PACKAGE:
                     add(alias.name)
         elif isinstance(node, ast.ImportFrom):
-            target = _resolve_from(module, is_package, node)
+            target = resolve_from(module, is_package, node)
             if target.split(".")[0] != PACKAGE:
                 continue
             for alias in node.names:

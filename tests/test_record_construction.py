@@ -28,9 +28,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-
-SRC = Path(__file__).resolve().parents[1] / "src"
-PACKAGE = "octoftc"
+from package_ast import PACKAGE, SRC, module_name, resolve_from
 
 #: (file relative to src/octoftc, record class, enclosing function or "*" for any) -> number of
 #: positional sites it allows. Keep each entry commented with who converts it and when.
@@ -48,22 +46,6 @@ class Site:
 
     def __str__(self) -> str:
         return f"src/{PACKAGE}/{self.path}:{self.line}: {self.record.rpartition('.')[2]}({self.why}) in {self.function}"
-
-
-def _module_name(path: Path, src: Path) -> str:
-    parts = list(path.relative_to(src).with_suffix("").parts)
-    if parts[-1] == "__init__":
-        parts = parts[:-1]
-    return ".".join(parts)
-
-
-def _resolve_from(module: str, is_package: bool, node: ast.ImportFrom) -> str:
-    if node.level == 0:
-        return node.module or ""
-    base = module.split(".") if is_package else module.split(".")[:-1]
-    if node.level > 1:
-        base = base[: len(base) - (node.level - 1)]
-    return ".".join(base + ([node.module] if node.module else []))
 
 
 def _is_namedtuple_base(base: ast.expr) -> bool:
@@ -112,7 +94,7 @@ class _Module:
                     else:
                         self.modules.setdefault(a.name.split(".")[0], a.name.split(".")[0])
             elif isinstance(node, ast.ImportFrom):
-                target = _resolve_from(name, is_package, node)
+                target = resolve_from(name, is_package, node)
                 for a in node.names:
                     self.imported[a.asname or a.name] = (target, a.name)
 
@@ -121,7 +103,7 @@ class RecordIndex:
     def __init__(self, src: Path = SRC) -> None:
         self.src = src
         self.mods = {
-            _module_name(p, src): _Module(_module_name(p, src), p, src)
+            module_name(p, src): _Module(module_name(p, src), p, src)
             for p in sorted((src / PACKAGE).rglob("*.py"))
         }
 
