@@ -172,15 +172,13 @@ def update_mix(params, state, w):
     for j in range(n):
         for r in range(4):
             mix[j, r] = 0.0
-    if m == 0:  # every axis dropped (no healthy rotor): the zero mix
-        state.n_recompute[0] += 1
-        return
-    M = weighted_pinv_kernel(Bk[:m], w, True, PINV_RCOND)
-    for j in range(n):
-        for a in range(m):
-            # normalised mix column idx[a]: the physical column divided by the scale
-            val = M[j, a] / params.scale[idx[a]]
-            mix[j, idx[a]] = val if abs(val) >= params.small_entry else 0.0
+    if m > 0:  # with every axis dropped (no healthy rotor) the mix stays zero
+        M = weighted_pinv_kernel(Bk[:m], w, True, PINV_RCOND)
+        for j in range(n):
+            for a in range(m):
+                # normalised mix column idx[a]: the physical column divided by the scale
+                val = M[j, a] / params.scale[idx[a]]
+                mix[j, idx[a]] = val if abs(val) >= params.small_entry else 0.0
     state.n_recompute[0] += 1
 
 
